@@ -1,0 +1,1 @@
+"""Benchmarks that print figures: per-stage compute, end-to-end latency, the transport floor."""

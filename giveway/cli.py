@@ -1,0 +1,62 @@
+"""``giveway`` command line: one subcommand per job, each implemented in its own module.
+
+Modules are imported only when their subcommand runs, so ``giveway --help`` stays
+fast and a broken optional dependency cannot break unrelated commands. Each module
+exposes ``add_arguments(parser)`` and ``run(args) -> int``.
+"""
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("giveway.sim.demo", "closed-loop demo: router, four services and SUMO on the default roundabout"),
+    "eval": ("giveway.sim.eval", "run a scenario suite or your own SUMO network and judge every episode"),
+    "bridge": ("giveway.sim.bridge_cli", "the SUMO bridge process (ego state, route, objects <-> behaviour)"),
+    "map": ("giveway.services.map.cli", "map service: serve a Lanelet2/SUMO/YAML map, inspect a map, route"),
+    "prediction": ("giveway.services.prediction.cli", "prediction service: particle-filter multi-modal trajectories"),
+    "decider": ("giveway.services.yield_decider.cli", "yield decider service: VOI filters and TTC check"),
+    "fsm": ("giveway.services.fsm.cli", "behaviour state machine service (YieldStop / YieldWait ...)"),
+    "router": ("giveway.runtime.router", "a Zenoh router (Python session in router mode)"),
+    "echo": ("giveway.tools.echo", "print every v1 message of a vehicle, decoded (a recorder)"),
+    "up": ("giveway.launcher.cli", "start a placement's routers and services as supervised processes"),
+    "bench": ("giveway.bench.cli", "benchmarks: per-stage compute, end-to-end latency and its floor"),
+}
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="giveway", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    wanted = next((a for a in argv if not a.startswith("-")), None)
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        if name == wanted:
+            mod = importlib.import_module(module)
+            mod.add_arguments(p)
+            p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(argv)
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 0 if not argv else 2
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+def _version() -> str:
+    from giveway import __version__
+
+    return f"giveway {__version__}"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

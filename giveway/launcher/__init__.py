@@ -1,0 +1,1 @@
+"""``giveway up``: placements of routers and services as supervised processes."""

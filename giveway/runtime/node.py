@@ -1,0 +1,256 @@
+"""The imperative shell every service shares: one Zenoh session, typed streams,
+a liveliness token, periodic Diagnostics, timers and graceful shutdown.
+
+Service logic runs under one lock per node (Zenoh calls back on its own threads),
+so a service's handlers never race each other. A handler that raises does not
+kill the node: the failure is counted and reported on Diagnostics.
+"""
+
+import itertools
+import signal
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import zenoh
+import zenoh.ext as zext
+from pydantic import BaseModel
+
+from giveway.runtime.config import RuntimeConfig, zenoh_config
+from giveway.runtime.diagnostics import DiagnosticsBook
+from giveway.runtime.log import Logger
+from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode
+from giveway.schemas.registry import QUERIES, Stream
+from giveway.schemas.v1 import Diagnostics
+
+M = TypeVar("M", bound=BaseModel)
+Handler = Callable[[Any, Envelope], None]
+
+
+def _initial_seq() -> int:
+    # Milliseconds since the epoch: a restarted producer continues above its old
+    # sequence numbers, so consumers can reject duplicates and reordering by seq alone.
+    return int(time.time() * 1000)
+
+
+class Publisher:
+    def __init__(self, node: "Node", stream: Stream, key: str) -> None:
+        self.stream = stream
+        self.key = key
+        self._node = node
+        self._seq = itertools.count(_initial_seq())
+        if stream.latched:
+            self._pub: Any = zext.declare_advanced_publisher(
+                node.session, key, cache=zext.CacheConfig(max_samples=1), publisher_detection=True
+            )
+        else:
+            self._pub = node.session.declare_publisher(key)
+
+    def put(self, message: BaseModel, *, stamp: float | None = None) -> int:
+        if not isinstance(message, self.stream.model):
+            raise TypeError(f"{self.key} carries {self.stream.schema}, not {type(message).__name__}")
+        seq = next(self._seq)
+        self._pub.put(encode(message, seq=seq, source=self._node.service, stamp=stamp))
+        self._node.diagnostics.count(f"published/{self.stream.path}")
+        return seq
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+class Node:
+    def __init__(self, service: str, runtime: RuntimeConfig | None = None, *, log: Logger | None = None) -> None:
+        self.service = service
+        self.runtime = runtime or RuntimeConfig()
+        self.keys = KeySpace(self.runtime.vehicle)
+        self.log = log or Logger(service)
+        self.lock = threading.RLock()
+        self.diagnostics = DiagnosticsBook(service)
+        self._stop = threading.Event()
+        self._entities: list[Any] = []
+        self._threads: list[threading.Thread] = []
+        self.session = zenoh.open(zenoh_config(self.runtime))
+        self._token = self.session.liveliness().declare_token(self.keys.liveliness(service))
+        self._diag_pub = self.session.declare_publisher(self.keys.diagnostics(service))
+        self._diag_seq = itertools.count(_initial_seq())
+        self.every(self.runtime.diagnostics_period, self.publish_diagnostics)
+
+    # -- streams ---------------------------------------------------------------
+    def publisher(self, path: str) -> Publisher:
+        stream = STREAMS[path]
+        pub = Publisher(self, stream, self.keys.stream(stream))
+        self._entities.append(pub)
+        return pub
+
+    def subscribe(self, path: str, handler: Handler, *, ordered: bool = True) -> None:
+        """Decode every sample of ``path``; call ``handler(message, envelope)`` for valid ones.
+
+        Invalid samples are rejected with the decoder's reason on Diagnostics. With
+        ``ordered``, a sample whose seq is not above the last one from the same
+        source is rejected as a duplicate or out of order.
+        """
+        stream = STREAMS[path]
+        self._subscribe_key(self.keys.stream(stream), stream, handler, ordered=ordered)
+
+    def subscribe_diagnostics(self, handler: Handler) -> None:
+        self._subscribe_key(self.keys.all_diagnostics(), STREAMS["diagnostics"], handler, ordered=False)
+
+    def _subscribe_key(self, key: str, stream: Stream, handler: Handler, *, ordered: bool) -> None:
+        last_seq: dict[str, int] = {}
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            if self._stop.is_set():
+                return
+            self.diagnostics.count(f"received/{stream.path}")
+            try:
+                env = decode_envelope(sample.payload.to_bytes(), stream.model, max_bytes=stream.max_bytes)
+            except SchemaError as exc:
+                self.reject(stream.path, str(exc))
+                return
+            with self.lock:
+                previous = last_seq.get(env.source)
+                if ordered and previous is not None and env.seq <= previous:
+                    self.reject(stream.path, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)")
+                    return
+                last_seq[env.source] = env.seq
+                try:
+                    handler(env.message, env)
+                except Exception as exc:  # a bug in one handler must not take the node down
+                    self.reject(stream.path, f"handler failed: {type(exc).__name__}: {exc}")
+                    self.log.error("handler_failed", stream=stream.path, trace=traceback.format_exc(limit=5))
+
+        if stream.latched:
+            sub = zext.declare_advanced_subscriber(
+                self.session,
+                key,
+                on_sample,
+                history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1),
+            )
+        else:
+            sub = self.session.declare_subscriber(key, on_sample)
+        self._entities.append(sub)
+
+    def reject(self, stream: str, reason: str) -> None:
+        self.diagnostics.reject(stream, reason, time.time())
+        self.log.warning("rejected", stream=stream, reason=reason)
+
+    # -- queries ---------------------------------------------------------------
+    def queryable(self, path: str, handler: Callable[[Any], BaseModel]) -> None:
+        request_model, reply_model = QUERIES[path]
+        key = self.keys.query(path)
+
+        def on_query(query: zenoh.Query) -> None:
+            self.diagnostics.count(f"queries/{path}")
+            try:
+                if query.payload is None:
+                    raise SchemaError("<bytes>", "query carries no request payload")
+                request = decode_envelope(query.payload.to_bytes(), request_model).message
+                with self.lock:
+                    reply = handler(request)
+                if not isinstance(reply, reply_model):
+                    raise TypeError(f"handler returned {type(reply).__name__}, not {reply_model.__name__}")
+                query.reply(key, encode(reply, seq=0, source=self.service, stamp=time.time()))
+            except (SchemaError, ValueError, KeyError, TypeError) as exc:
+                self.reject(f"query/{path}", str(exc))
+                query.reply_err(str(exc).encode())
+
+        self._entities.append(self.session.declare_queryable(key, on_query))
+
+    def query(self, path: str, request: BaseModel, timeout: float = 5.0) -> BaseModel:
+        """Ask a queryable; returns the reply model or raises with the replier's error."""
+        _, reply_model = QUERIES[path]
+        payload = encode(request, seq=0, source=self.service, stamp=time.time())
+        for reply in self.session.get(self.keys.query(path), payload=payload, timeout=timeout):
+            if reply.ok is not None:
+                return decode_envelope(reply.ok.payload.to_bytes(), reply_model).message
+            raise RuntimeError(f"{path} query failed: {reply.err.payload.to_bytes().decode(errors='replace')}")
+        raise TimeoutError(f"no answer to {path} within {timeout} s (is the service up?)")
+
+    # -- timers, diagnostics, lifecycle ------------------------------------------
+    def every(self, period: float, fn: Callable[[], None]) -> None:
+        """Call ``fn`` under the node lock every ``period`` seconds until stopped."""
+
+        def loop() -> None:
+            next_at = time.monotonic()
+            while not self._stop.is_set():
+                next_at += period
+                delay = next_at - time.monotonic()
+                if delay < 0:  # fell behind: skip missed ticks instead of bursting
+                    next_at = time.monotonic()
+                    delay = 0.0
+                if self._stop.wait(delay):
+                    return
+                try:
+                    with self.lock:
+                        fn()
+                except Exception as exc:
+                    self.diagnostics.count("timer_failures")
+                    self.log.error("timer_failed", error=repr(exc), trace=traceback.format_exc(limit=5))
+
+        thread = threading.Thread(target=loop, name=f"{self.service}-timer", daemon=True)
+        thread.start()
+        self._threads.append(thread)
+
+    def publish_diagnostics(self) -> None:
+        snapshot: Diagnostics = self.diagnostics.snapshot(time.time())
+        self._diag_pub.put(encode(snapshot, seq=next(self._diag_seq), source=self.service))
+
+    def watch_liveliness(self, on_change: Callable[[str, bool], None]) -> None:
+        """``on_change(service, alive)`` for every service of this vehicle, current ones included."""
+        prefix = self.keys.liveliness("x")[:-1]
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            name = str(sample.key_expr)[len(prefix):]
+            on_change(name, sample.kind == zenoh.SampleKind.PUT)
+
+        sub = self.session.liveliness().declare_subscriber(self.keys.all_liveliness(), on_sample, history=True)
+        self._entities.append(sub)
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def run(self) -> None:
+        """Block until SIGINT/SIGTERM (or ``stop()``), then close cleanly."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, lambda *_: self._stop.set())
+        self.log.info("running", vehicle=self.runtime.vehicle, zid=str(self.session.info.zid()))
+        try:
+            while not self._stop.wait(0.2):
+                pass
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        with self.lock:
+            try:
+                self.publish_diagnostics()
+            except Exception:  # best effort: the session may already be gone
+                pass
+            for entity in reversed(self._entities):
+                try:
+                    entity.undeclare()
+                except Exception:
+                    pass
+            self._entities.clear()
+            try:
+                self._token.undeclare()
+                self.session.close()
+            except Exception:
+                pass
+        self.log.info("stopped")
+
+    def __enter__(self) -> "Node":
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()

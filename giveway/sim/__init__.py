@@ -1,0 +1,1 @@
+"""Closed loop in SUMO: the bridge process, scenarios, the referee, baseline policies."""

@@ -1,0 +1,133 @@
+"""The msgpack envelope every message travels in.
+
+``{"schema": name, "version": [major, minor], "stamp": s, "seq": n, "source": service,
+"payload": {...}}``. ``decode`` returns the model or raises :class:`SchemaError`
+naming the field and the problem; it never returns a half-valid message.
+"""
+
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import msgpack
+from pydantic import BaseModel, ValidationError
+
+from giveway.schemas.errors import SchemaError
+from giveway.schemas.registry import MODELS
+
+M = TypeVar("M", bound=BaseModel)
+
+_ENVELOPE_KEYS = {"schema", "version", "stamp", "seq", "source", "payload"}
+DEFAULT_MAX_BYTES = 64 << 20
+
+
+@dataclass(frozen=True)
+class Envelope:
+    schema: str
+    major: int
+    minor: int
+    stamp: float
+    seq: int
+    source: str
+    message: BaseModel
+
+
+def encode(message: BaseModel, *, seq: int, source: str, stamp: float | None = None) -> bytes:
+    name = type(message).__name__
+    if name not in MODELS:
+        raise SchemaError("<envelope>.schema", f"{name} is not a registered schema")
+    _, major, minor = MODELS[name]
+    if stamp is None:
+        stamp = float(getattr(message, "stamp", 0.0))
+    body = {
+        "schema": name,
+        "version": [major, minor],
+        "stamp": float(stamp),
+        "seq": int(seq),
+        "source": source,
+        "payload": message.model_dump(mode="python"),
+    }
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def decode(data: bytes, expected: type[M], *, max_bytes: int = DEFAULT_MAX_BYTES) -> M:
+    env = decode_envelope(data, expected, max_bytes=max_bytes)
+    return env.message  # type: ignore[return-value]
+
+
+def decode_envelope(
+    data: bytes, expected: type[BaseModel] | None = None, *, max_bytes: int = DEFAULT_MAX_BYTES
+) -> Envelope:
+    if len(data) > max_bytes:
+        raise SchemaError("<bytes>", f"{len(data)} bytes exceed the stream's limit of {max_bytes}")
+    try:
+        body = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=True)
+    except Exception as exc:  # msgpack raises several unrelated types for bad bytes
+        raise SchemaError("<bytes>", f"not a msgpack document ({type(exc).__name__}: {exc})") from None
+    if not isinstance(body, dict):
+        raise SchemaError("<envelope>", f"expected a map, got {type(body).__name__}")
+    missing = _ENVELOPE_KEYS - body.keys()
+    if missing:
+        raise SchemaError("<envelope>", f"missing keys {sorted(missing)}")
+    extra = body.keys() - _ENVELOPE_KEYS
+    if extra:
+        raise SchemaError("<envelope>", f"unknown keys {sorted(map(str, extra))}")
+
+    name = body["schema"]
+    if not isinstance(name, str) or name not in MODELS:
+        raise SchemaError("<envelope>.schema", f"unknown schema {name!r}")
+    model, major, minor = MODELS[name]
+    if expected is not None and model is not expected:
+        raise SchemaError("<envelope>.schema", f"expected {expected.__name__}, got {name}")
+    version = body["version"]
+    if (
+        not isinstance(version, list)
+        or len(version) != 2
+        or not all(isinstance(v, int) and not isinstance(v, bool) for v in version)
+    ):
+        raise SchemaError("<envelope>.version", f"expected [major, minor] integers, got {version!r}")
+    if version[0] != major:
+        raise SchemaError(
+            "<envelope>.version", f"major version {version[0]} of {name} is not supported (this build reads {major})"
+        )
+    stamp, seq, source = body["stamp"], body["seq"], body["source"]
+    if not isinstance(stamp, int | float) or isinstance(stamp, bool) or not (stamp == stamp) or abs(stamp) == float("inf"):
+        raise SchemaError("<envelope>.stamp", f"expected a finite number, got {stamp!r}")
+    if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
+        raise SchemaError("<envelope>.seq", f"expected a non-negative integer, got {seq!r}")
+    if not isinstance(source, str) or not source:
+        raise SchemaError("<envelope>.source", f"expected a service name, got {source!r}")
+    payload = body["payload"]
+    if not isinstance(payload, dict):
+        raise SchemaError("payload", f"expected a map, got {type(payload).__name__}")
+
+    message = _validate(model, payload, newer_minor=version[1] > minor)
+    return Envelope(name, version[0], version[1], float(stamp), seq, source, message)
+
+
+def _validate(model: type[BaseModel], payload: dict[str, Any], *, newer_minor: bool) -> BaseModel:
+    # A newer minor version may only add optional fields: a tolerant reader drops
+    # exactly those unknown fields and validates the rest strictly.
+    for _ in range(64):
+        try:
+            return model.model_validate(payload)
+        except ValidationError as exc:
+            errors = exc.errors()
+            unknown = [e["loc"] for e in errors if e["type"] == "extra_forbidden"]
+            if newer_minor and unknown and len(unknown) == len(errors):
+                for loc in unknown:
+                    _delete(payload, loc)
+                continue
+            first = errors[0]
+            where = "payload" + "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in first["loc"])
+            more = f" (and {len(errors) - 1} more problems)" if len(errors) > 1 else ""
+            raise SchemaError(where, f"{first['msg']}{more}") from None
+    raise SchemaError("payload", "too many unknown fields from a newer minor version")
+
+
+def _delete(obj: Any, loc: tuple[Any, ...]) -> None:
+    for part in loc[:-1]:
+        # Discriminated unions put the tag into the location: it is no key of the payload.
+        if isinstance(obj, dict) and part not in obj:
+            continue
+        obj = obj[part]
+    del obj[loc[-1]]

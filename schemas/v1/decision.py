@@ -1,0 +1,94 @@
+"""The yield decision: a closed set of tagged variants that say why ego yields.
+
+Every agent the decider looked at appears in ``agents`` with the filter that
+removed it (paper 4.2.1 route followers, 4.2.2 behavioural intersects) or the
+numbers of the collision check (paper eq. 4-5), so a person can see why ego stopped.
+"""
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from giveway.schemas.v1.common import (
+    MAX_AGENTS,
+    Finite,
+    Identifier,
+    Message,
+    NonNegMeters,
+    Seconds,
+)
+from giveway.schemas.v1.prediction import ModeKind
+
+Verdict = Literal[
+    "route_follower",  # filter 1: leads/trails ego on ego's route
+    "enters_before_stop_line",  # filter 2: joins ego's route before the yield stop line
+    "no_intersection",  # no mode meets ego's route
+    "no_conflict",  # VOI, but the TTC / safety-box check found no collision
+    "collision",  # VOI whose predicted path collides with ego's: ego yields to it
+]
+
+
+class AgentVerdict(Message):
+    track_id: Annotated[int, Field(ge=0)]
+    verdict: Verdict
+    lateral_offset: Finite | None = Field(default=None, description="[m] b of eq. (1) w.r.t. ego's route")
+    heading_difference: Finite | None = Field(default=None, description="[rad] Δθ of eq. (2)")
+    mode_index: Annotated[int, Field(ge=0)] | None = None
+    mode_kind: ModeKind | None = None
+    probability: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
+    ttc: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = Field(default=None, description="[s] |t_n - t'_n|")
+    lateral_gap: Finite | None = Field(default=None, description="[m] agent to ego box, ego frame")
+    longitudinal_gap: Finite | None = Field(default=None, description="[m] agent to ego box, ego frame")
+    conflict_arc_length: NonNegMeters | None = Field(default=None, description="[m] along ego's route")
+
+
+class _WithAgents(Message):
+    agents: Annotated[list[AgentVerdict], Field(max_length=MAX_AGENTS)] = []
+
+
+class NoYieldArea(_WithAgents):
+    kind: Literal["no_yield_area"] = "no_yield_area"
+    horizon: NonNegMeters = Field(description="[m] searched along ego's route")
+
+
+class Clear(_WithAgents):
+    kind: Literal["clear"] = "clear"
+    stop_line: Identifier
+    distance_to_stop_line: Finite = Field(description="[m] along ego's route, negative once past it")
+
+
+class Yield(_WithAgents):
+    kind: Literal["yield"] = "yield"
+    stop_line: Identifier
+    distance_to_stop_line: Finite
+    yield_to: Annotated[list[int], Field(max_length=MAX_AGENTS)] = Field(description="track ids ego yields to")
+    min_ttc: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = None
+    held: bool = Field(default=False, description="no collision now, still yielding for the clear-hold time")
+    reason: Annotated[str, Field(max_length=500)]
+
+
+class Committed(_WithAgents):
+    """Ego is past the pass-judge line: it cannot stop comfortably before the stop line."""
+
+    kind: Literal["committed"] = "committed"
+    stop_line: Identifier
+    distance_to_stop_line: Finite
+    pass_judge_distance: NonNegMeters = Field(description="[m] v²/(2a) + v·t_delay")
+
+
+class FailSafe(_WithAgents):
+    kind: Literal["fail_safe"] = "fail_safe"
+    reason: Annotated[str, Field(min_length=1, max_length=500)]
+    missing_inputs: Annotated[list[Identifier], Field(max_length=16)] = []
+    stop_line: Identifier | None = None
+    distance_to_stop_line: Finite | None = None
+
+
+DecisionVariant = Annotated[NoYieldArea | Clear | Yield | Committed | FailSafe, Field(discriminator="kind")]
+
+
+class YieldDecision(Message):
+    stamp: Seconds
+    source_stamp: Seconds = Field(description="stamp of the ObjectList behind the predictions")
+    source_seq: Annotated[int, Field(ge=0)] = Field(description="seq of that ObjectList")
+    decision: DecisionVariant

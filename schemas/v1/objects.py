@@ -1,0 +1,27 @@
+"""Perceived agents A_1..A_I (paper section 3: x, y, z, yaw, v, w, h)."""
+
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from giveway.schemas.v1.common import MAX_AGENTS, Meters, Message, Radians, Seconds
+
+ObjectClass = Literal["car", "truck", "bus", "motorcycle", "bicycle", "pedestrian", "unknown"]
+
+
+class TrackedObject(Message):
+    track_id: Annotated[int, Field(ge=0, lt=2**31)]
+    x: Meters
+    y: Meters
+    z: Meters = 0.0
+    yaw: Radians
+    v: Annotated[float, Field(ge=-5.0, le=100.0, allow_inf_nan=False, description="[m/s]")]
+    width: Annotated[float, Field(gt=0.0, le=5.0, allow_inf_nan=False, description="[m]")]
+    length: Annotated[float, Field(gt=0.0, le=30.0, allow_inf_nan=False, description="[m]")]
+    height: Annotated[float, Field(gt=0.0, le=6.0, allow_inf_nan=False, description="[m]")] = 1.5
+    object_class: ObjectClass = "car"
+
+
+class ObjectList(Message):
+    stamp: Seconds
+    objects: Annotated[list[TrackedObject], Field(max_length=MAX_AGENTS)]
