@@ -17,6 +17,7 @@ from giveway.schemas.v1.common import (
     NonNegMeters,
     Seconds,
 )
+from giveway.schemas.v1.map import StopLineKind
 from giveway.schemas.v1.prediction import ModeKind
 
 Verdict = Literal[
@@ -54,12 +55,14 @@ class NoYieldArea(_WithAgents):
 class Clear(_WithAgents):
     kind: Literal["clear"] = "clear"
     stop_line: Identifier
+    stop_line_kind: StopLineKind = "yield"
     distance_to_stop_line: Finite = Field(description="[m] along ego's route, negative once past it")
 
 
 class Yield(_WithAgents):
     kind: Literal["yield"] = "yield"
     stop_line: Identifier
+    stop_line_kind: StopLineKind = "yield"
     distance_to_stop_line: Finite
     yield_to: Annotated[list[int], Field(max_length=MAX_AGENTS)] = Field(description="track ids ego yields to")
     min_ttc: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = None
@@ -72,6 +75,7 @@ class Committed(_WithAgents):
 
     kind: Literal["committed"] = "committed"
     stop_line: Identifier
+    stop_line_kind: StopLineKind = "yield"
     distance_to_stop_line: Finite
     pass_judge_distance: NonNegMeters = Field(description="[m] v²/(2a) + v·t_delay")
 
@@ -87,8 +91,17 @@ class FailSafe(_WithAgents):
 DecisionVariant = Annotated[NoYieldArea | Clear | Yield | Committed | FailSafe, Field(discriminator="kind")]
 
 
+class Leader(Message):
+    """The nearest route follower ahead of ego (paper 4.2.1: handled by Follow, not by yielding)."""
+
+    track_id: Annotated[int, Field(ge=0)]
+    gap: Finite = Field(description="[m] bumper to bumper along ego's route")
+    speed: Finite = Field(description="[m/s] along ego's route")
+
+
 class YieldDecision(Message):
     stamp: Seconds
     source_stamp: Seconds = Field(description="stamp of the ObjectList behind the predictions")
     source_seq: Annotated[int, Field(ge=0)] = Field(description="seq of that ObjectList")
     decision: DecisionVariant
+    leader: Leader | None = None
