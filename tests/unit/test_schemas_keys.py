@@ -1,0 +1,58 @@
+"""Key expressions: versioned, per vehicle, and their intersections checked by Zenoh itself."""
+
+import pytest
+import zenoh
+
+from giveway.schemas import STREAMS, KeySpace
+
+KEYS = KeySpace("car-1")
+STREAM_KEYS = [KEYS.stream(p) for p in STREAMS if p != "diagnostics"] + [KEYS.diagnostics("fsm")]
+
+
+def test_layout_carries_vehicle_and_major_version():
+    assert KEYS.stream("decision/yield") == "giveway/car-1/decision/yield/@v1"
+    assert KEYS.diagnostics("map") == "giveway/car-1/diagnostics/map/@v1"
+
+
+def test_keys_are_valid_zenoh_key_expressions():
+    for key in STREAM_KEYS + [KEYS.all_streams(), KEYS.liveliness("map"), KEYS.all_liveliness()]:
+        zenoh.KeyExpr(key)
+
+
+def test_one_recorder_key_covers_every_v1_stream_of_the_vehicle():
+    recorder = zenoh.KeyExpr(KEYS.all_streams(1))
+    assert all(recorder.includes(zenoh.KeyExpr(k)) for k in STREAM_KEYS)
+
+
+def test_versions_never_match_each_other():
+    v1 = zenoh.KeyExpr(KEYS.stream("ego/state"))
+    v2 = zenoh.KeyExpr(KEYS.stream("ego/state").replace("@v1", "@v2"))
+    assert not v1.intersects(v2)
+    assert not zenoh.KeyExpr(KEYS.all_streams(2)).intersects(v1)
+
+
+def test_plain_wildcards_do_not_reach_into_versioned_streams():
+    # The @v1 chunk is verbatim: `**` alone must not pull v1 data into a consumer of another version.
+    assert not zenoh.KeyExpr("giveway/car-1/**").intersects(zenoh.KeyExpr(KEYS.stream("ego/state")))
+
+
+def test_vehicles_are_isolated():
+    other = KeySpace("car-2")
+    assert not zenoh.KeyExpr(KEYS.all_streams()).intersects(zenoh.KeyExpr(other.stream("ego/state")))
+
+
+def test_diagnostics_wildcard_covers_every_service_only():
+    all_diag = zenoh.KeyExpr(KEYS.all_diagnostics())
+    assert all_diag.includes(zenoh.KeyExpr(KEYS.diagnostics("prediction")))
+    assert not all_diag.intersects(zenoh.KeyExpr(KEYS.stream("ego/state")))
+
+
+def test_liveliness_is_outside_the_versioned_streams():
+    assert not zenoh.KeyExpr(KEYS.all_streams()).intersects(zenoh.KeyExpr(KEYS.liveliness("map")))
+    assert zenoh.KeyExpr(KEYS.all_liveliness()).includes(zenoh.KeyExpr(KEYS.liveliness("map")))
+
+
+@pytest.mark.parametrize("bad", ["", "a/b", "x*", "@v1", "has space"])
+def test_bad_vehicle_ids_are_refused(bad):
+    with pytest.raises(ValueError):
+        KeySpace(bad)
