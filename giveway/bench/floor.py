@@ -1,0 +1,105 @@
+"""The transport floor: the pipeline's hops and payload sizes through plain Zenoh relays.
+
+Source → relay → relay → relay → sink, the same number of processes and hops as
+bridge → prediction → decider → fsm → bridge, each relay publishing the size the
+real stage publishes, doing no work. What this costs is what transport alone
+costs on this machine, measured in the same run as the pipeline.
+"""
+
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import zenoh
+
+from giveway.runtime.config import RuntimeConfig, zenoh_config
+from giveway.schemas import KeySpace
+
+HOPS = ("perception/objects", "prediction/objects", "decision/yield", "behavior/state")
+
+
+@dataclass(frozen=True)
+class FloorResult:
+    latencies_ms: list[float]
+    sent: int
+
+    @property
+    def dropped(self) -> int:
+        return self.sent - len(self.latencies_ms)
+
+    def percentile(self, q: float) -> float:
+        return float(np.percentile(self.latencies_ms, q)) if self.latencies_ms else float("nan")
+
+
+def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float, vehicle: str = "floor") -> FloorResult:
+    """``sizes``: bytes published on each hop, in HOPS order."""
+    if len(sizes) != len(HOPS):
+        raise ValueError(f"need {len(HOPS)} payload sizes, one per hop")
+    keys = KeySpace(vehicle)
+    hop_keys = [keys.stream(h) for h in HOPS]
+    relays = [
+        subprocess.Popen(
+            [sys.executable, "-m", "giveway.bench.relay", "--connect", router,
+             "--sub", hop_keys[i], "--pub", hop_keys[i + 1], "--size", str(sizes[i + 1])],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        )
+        for i in range(len(HOPS) - 1)
+    ]
+    session = zenoh.open(zenoh_config(RuntimeConfig(connect=[router])))
+    sent_at: dict[int, float] = {}
+    latencies: list[float] = []
+    lock = threading.Lock()
+
+    def on_back(sample: zenoh.Sample) -> None:
+        arrived = time.perf_counter()
+        probe = int.from_bytes(sample.payload.to_bytes()[:8], "little", signed=True)
+        with lock:
+            start = sent_at.pop(probe, None)
+            if start is not None and probe >= 0:
+                latencies.append((arrived - start) * 1e3)
+
+    session.declare_subscriber(hop_keys[-1], on_back)
+    publisher = session.declare_publisher(hop_keys[0])
+    filler = bytes(max(sizes[0] - 8, 0))
+    try:
+        for relay in relays:
+            relay.stdout.readline()  # "relay ready"
+        _warm_up(publisher, filler, sent_at, lock)
+        period = 1.0 / rate
+        count = int(seconds * rate)
+        next_at = time.perf_counter()
+        for probe in range(count):
+            with lock:
+                sent_at[probe] = time.perf_counter()
+            publisher.put(probe.to_bytes(8, "little", signed=True) + filler)
+            next_at += period
+            time.sleep(max(0.0, next_at - time.perf_counter()))
+        time.sleep(0.5)
+        with lock:
+            return FloorResult(latencies_ms=list(latencies), sent=count)
+    finally:
+        session.close()
+        for relay in relays:
+            relay.terminate()
+        for relay in relays:
+            relay.wait(timeout=5)
+
+
+def _warm_up(publisher, filler: bytes, sent_at: dict[int, float], lock: threading.Lock) -> None:
+    # Negative probe ids go through the chain until one returns: then every hop is matched.
+    deadline = time.monotonic() + 15
+    probe = -1
+    while time.monotonic() < deadline:
+        with lock:
+            sent_at[probe] = time.perf_counter()
+        publisher.put(probe.to_bytes(8, "little", signed=True) + filler)
+        time.sleep(0.05)
+        with lock:
+            if probe not in sent_at:
+                sent_at.clear()
+                return
+        probe -= 1
+    raise TimeoutError("the relay chain did not come up within 15 s")

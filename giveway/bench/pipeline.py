@@ -1,0 +1,163 @@
+"""Drive the real service processes with a synthetic scene and time every answer.
+
+The benchmark process stands where the SUMO bridge stands: it publishes the map
+(latched), ego's route and, at a fixed rate, ego's state and the object list; it
+receives the behaviour state that answers each object list (matched by the
+``source_seq`` the chain carries) and records the time in between.
+"""
+
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from giveway.bench.scene import SyntheticScene
+from giveway.runtime import Node, RuntimeConfig
+from giveway.schemas import encode
+from giveway.schemas.v1 import BehaviorState
+
+SERVICES = ("prediction", "decider", "fsm")
+
+
+def free_endpoint() -> str:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def wait_for_endpoint(endpoint: str, timeout: float = 20.0) -> None:
+    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection((host, int(port)), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.05)
+    raise TimeoutError(f"nothing listens on {endpoint}")
+
+
+class Stack:
+    """A router and the three per-cycle services as child processes."""
+
+    def __init__(self, logdir: str) -> None:
+        self.endpoint = free_endpoint()
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._logs = []
+        os.makedirs(logdir, exist_ok=True)
+        self._start("router", ["router", "--listen", self.endpoint], logdir)
+        wait_for_endpoint(self.endpoint)
+        for name in SERVICES:
+            self._start(name, [name, "serve", "--connect", self.endpoint], logdir)
+
+    def _start(self, name: str, args: list[str], logdir: str) -> None:
+        log = open(os.path.join(logdir, f"{name}.log"), "w")
+        self._logs.append(log)
+        self.procs[name] = subprocess.Popen([sys.executable, "-m", "giveway.cli", *args], stdout=log,
+                                            stderr=subprocess.STDOUT)
+
+    def rss_mb(self) -> dict[str, float]:
+        return {name: _rss_mb(proc.pid) for name, proc in self.procs.items() if name != "router"}
+
+    def peak_rss_mb(self) -> dict[str, float]:
+        return {name: _rss_mb(proc.pid, "VmHWM") for name, proc in self.procs.items() if name != "router"}
+
+    def close(self) -> None:
+        for proc in self.procs.values():
+            proc.terminate()
+        for proc in self.procs.values():
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        for log in self._logs:
+            log.close()
+
+
+def _rss_mb(pid: int, field_name: str = "VmRSS") -> float:
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith(field_name + ":"):
+                    return int(line.split()[1]) / 1024.0
+    except FileNotFoundError:
+        pass
+    return float("nan")
+
+
+@dataclass
+class RunResult:
+    latencies_ms: list[float]
+    sent: int
+    sizes: dict[str, int]
+    rss_samples: list[dict[str, float]] = field(default_factory=list)
+    peak_rss: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def dropped(self) -> int:
+        return self.sent - len(self.latencies_ms)
+
+    def percentile(self, q: float) -> float:
+        return float(np.percentile(self.latencies_ms, q)) if self.latencies_ms else float("nan")
+
+
+def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, warmup: float = 3.0) -> RunResult:
+    scene = SyntheticScene(n_agents)
+    node = Node("bench", RuntimeConfig(connect=[stack.endpoint]))
+    lanes, stop_lines = scene.map_messages()
+    pubs = {p: node.publisher(p) for p in ("map/lanes", "map/stop_lines", "ego/route", "ego/state",
+                                            "perception/objects")}
+    sent_at: dict[int, float] = {}  # ObjectList seq -> send time, measured objects only
+    arrived_at: dict[int, float] = {}  # source_seq -> first BehaviorState answering it
+    sizes: dict[str, int] = {}
+    lock = threading.Lock()
+
+    def on_state(state: BehaviorState, env) -> None:
+        arrived = time.perf_counter()
+        if state.source_seq is not None:
+            with lock:
+                arrived_at.setdefault(state.source_seq, arrived)
+
+    def size_of(path):
+        def record(message, env) -> None:
+            sizes.setdefault(path, len(encode(message, seq=env.seq, source=env.source)))
+        return record
+
+    node.subscribe("behavior/state", on_state, ordered=False)
+    node.subscribe("prediction/objects", size_of("prediction/objects"))
+    node.subscribe("decision/yield", size_of("decision/yield"))
+    try:
+        pubs["map/lanes"].put(lanes)
+        pubs["map/stop_lines"].put(stop_lines)
+        pubs["ego/route"].put(scene.route(0.0))
+        period = 1.0 / rate
+        total = int((warmup + seconds) * rate)
+        first_measured = int(warmup * rate)
+        rss: list[dict[str, float]] = []
+        next_at = time.perf_counter()
+        for k in range(total):
+            stamp = k * period
+            objects = scene.objects(stamp)
+            if k == 0:
+                sizes["perception/objects"] = len(encode(objects, seq=0, source="bench"))
+            pubs["ego/state"].put(scene.ego(stamp))
+            started = time.perf_counter()
+            seq = pubs["perception/objects"].put(objects)
+            if k >= first_measured:
+                sent_at[seq] = started
+            if k % max(int(rate), 1) == 0:
+                rss.append(stack.rss_mb())
+            next_at += period
+            time.sleep(max(0.0, next_at - time.perf_counter()))
+        time.sleep(1.0)
+        sizes.setdefault("behavior/state", 200)
+        with lock:
+            latencies = [(arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in arrived_at]
+        return RunResult(latencies, len(sent_at), sizes, rss, stack.peak_rss_mb())
+    finally:
+        node.close()
