@@ -1,0 +1,152 @@
+"""The FSM's imperative shell: decisions and ego state in, BehaviorState out.
+
+One BehaviorState right after each decision (a lockstep simulator waits for the one
+carrying its decision's ``source_seq``) and a heartbeat at ``heartbeat_rate`` that
+republishes the last outputs. The core's clock is pipeline time (input stamps); the
+local monotonic clock only detects silence: no decision for ``decision_timeout`` makes
+the heartbeat step the machine with a stale input, which stops ego at the last known
+stop line or, without one, with a comfortable stop.
+"""
+
+import time
+
+from giveway.schemas import Envelope
+from giveway.schemas.v1 import BehaviorState, EgoState, YieldDecision
+from giveway.services.fsm.core import Decision, FsmState, Inputs, Leader, Outputs, transition
+from giveway.services.fsm.params import FsmParams
+
+from giveway.runtime import Node, RuntimeConfig
+
+DECISION = "decision/yield"
+EGO = "ego/state"
+BEHAVIOR = "behavior/state"
+
+
+def decision_from_message(msg: YieldDecision) -> Decision:
+    d = msg.decision
+    leader = (
+        None
+        if msg.leader is None
+        else Leader(gap=msg.leader.gap, speed=msg.leader.speed, track_id=msg.leader.track_id)
+    )
+    if d.kind == "no_yield_area":
+        return Decision(kind="no_yield_area", leader=leader)
+    if d.kind == "fail_safe":
+        return Decision(
+            kind="fail_safe",
+            stop_line=d.stop_line,
+            stop_line_kind=None,
+            distance_to_stop_line=d.distance_to_stop_line,
+            reason=d.reason,
+            leader=leader,
+        )
+    return Decision(
+        kind=d.kind,
+        stop_line=d.stop_line,
+        stop_line_kind=d.stop_line_kind,
+        distance_to_stop_line=d.distance_to_stop_line,
+        reason=getattr(d, "reason", ""),
+        yield_to=tuple(getattr(d, "yield_to", ())),
+        leader=leader,
+    )
+
+
+def behavior_message(
+    out: Outputs, stamp: float, source: tuple[float | None, int | None]
+) -> BehaviorState:
+    return BehaviorState(
+        stamp=max(stamp, 0.0),
+        state=out.state,
+        target_speed=min(out.target_speed, 100.0),
+        stop_distance=out.stop_distance,
+        deceleration=min(out.deceleration, 30.0),
+        since=max(out.since, 0.0),
+        reason=out.reason,
+        source_stamp=source[0],
+        source_seq=source[1],
+    )
+
+
+class FsmNode:
+    def __init__(self, params: FsmParams, runtime: RuntimeConfig | None = None) -> None:
+        self.params = params
+        self.node = Node("fsm", runtime)
+        self.log = self.node.log
+        self.state = FsmState()
+        self.last: BehaviorState | None = None
+        self.ego: EgoState | None = None
+        self.ego_at: float | None = None  # monotonic arrival of the last EgoState
+        self.decision_at: float | None = None  # monotonic arrival of the last decision
+        self.started_at = time.monotonic()
+        self.input_at = self.started_at  # monotonic arrival of the input behind pipeline_now
+        self.pipeline_now = 0.0
+        self._pub = self.node.publisher(BEHAVIOR)
+        self.node.subscribe(EGO, self.on_ego)
+        self.node.subscribe(DECISION, self.on_decision)
+        self.node.every(1.0 / params.heartbeat_rate, self.on_tick)
+
+    def _advance(self, stamp: float, mono: float) -> None:
+        if stamp >= self.pipeline_now:
+            self.pipeline_now = stamp
+            self.input_at = mono
+
+    def _ego_speed(self, mono: float) -> tuple[float | None, str]:
+        if self.ego is None or self.ego_at is None:
+            return None, "no EgoState received"
+        age = mono - self.ego_at
+        if age > self.params.ego_timeout:
+            return None, f"EgoState stale ({age:.2f} s old)"
+        return self.ego.speed, ""
+
+    def on_ego(self, msg: EgoState, env: Envelope) -> None:
+        mono = time.monotonic()
+        self.ego, self.ego_at = msg, mono
+        self._advance(msg.stamp, mono)
+
+    def on_decision(self, msg: YieldDecision, env: Envelope) -> None:
+        mono = time.monotonic()
+        self.decision_at = mono
+        self._advance(msg.stamp, mono)
+        speed, why = self._ego_speed(mono)
+        if speed is None:
+            self.node.diagnostics.count("fail_safe/ego")
+        inputs = Inputs(decision=decision_from_message(msg), ego_speed=speed, stale_reason=why)
+        self._step(inputs, self.pipeline_now, (msg.source_stamp, msg.source_seq))
+        self.node.diagnostics.count("steps/decision")
+
+    def on_tick(self) -> None:
+        mono = time.monotonic()
+        speed, ego_why = self._ego_speed(mono)
+        since = self.decision_at if self.decision_at is not None else self.started_at
+        silent = mono - since
+        stale = {EGO} if speed is None else set()
+        if silent > self.params.decision_timeout:
+            stale.add(DECISION)
+        self.node.diagnostics.set_stale(stale)
+        if DECISION not in stale:
+            if self.last is not None:
+                self._pub.put(self.last)
+            return
+        why = (
+            "no decision received"
+            if self.decision_at is None
+            else f"stale decision (none for {silent:.2f} s)"
+        )
+        if speed is None:
+            why = f"{why}; {ego_why}"
+        self.node.diagnostics.count("fail_safe/stale_decision")
+        # Silence stops pipeline time too: run it on by the monotonic clock so the stop advances.
+        now = self.pipeline_now + (mono - self.input_at)
+        self._step(Inputs(decision=None, ego_speed=speed, stale_reason=why), now, (None, None))
+
+    def _step(self, inputs: Inputs, now: float, source: tuple[float | None, int | None]) -> None:
+        before = self.state.name
+        self.state, out = transition(self.state, inputs, self.params, now)
+        if out.state != before:
+            self.node.diagnostics.count("state_changes")
+            self.log.info("state", old=before, new=out.state, reason=out.reason)
+        self.last = behavior_message(out, self.state.stamp or 0.0, source)
+        self._pub.put(self.last)
+
+    def run(self) -> None:
+        self.node.run()

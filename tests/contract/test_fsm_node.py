@@ -1,0 +1,249 @@
+"""The fsm node as a real process over real Zenoh: what it publishes for valid,
+missing, stale, malformed and wrong-version inputs."""
+
+import threading
+import time
+
+import msgpack
+import pytest
+from conftest import wait_until
+from giveway.schemas import encode
+from giveway.schemas.registry import STREAMS
+from giveway.schemas.v1 import (
+    BehaviorState,
+    Clear,
+    Diagnostics,
+    Dimensions,
+    EgoState,
+    FailSafe,
+    Pose,
+    Yield,
+    YieldDecision,
+)
+
+from giveway.runtime import Node, RuntimeConfig
+
+
+class Client:
+    """Publishes the FSM's inputs and records what it publishes."""
+
+    def __init__(self, router: str) -> None:
+        self.node = Node("fsm_test", RuntimeConfig(connect=[router]))
+        self.lock = threading.Lock()
+        self.states: list[BehaviorState] = []
+        self.diags: list[Diagnostics] = []
+        self.ego_pub = self.node.publisher("ego/state")
+        self.decision_pub = self.node.publisher("decision/yield")
+        self.node.subscribe("behavior/state", self._on_state)
+        self.node.subscribe_diagnostics(self._on_diag)
+        self.t = 100.0
+
+    def _on_state(self, msg: BehaviorState, _env: object) -> None:
+        with self.lock:
+            self.states.append(msg)
+
+    def _on_diag(self, msg: Diagnostics, _env: object) -> None:
+        if msg.service == "fsm":
+            with self.lock:
+                self.diags.append(msg)
+
+    def ego(self, speed: float = 0.0) -> None:
+        self.ego_pub.put(
+            EgoState(
+                stamp=self.t,
+                pose=Pose(x=0, y=0, yaw=0),
+                speed=speed,
+                dimensions=Dimensions(length=4.5, width=1.8),
+            )
+        )
+
+    def decide(self, variant: object, seq: int) -> None:
+        self.decision_pub.put(
+            YieldDecision(
+                stamp=self.t, source_stamp=self.t - 0.05, source_seq=seq, decision=variant
+            )
+        )
+
+    def raw_decision(self, data: bytes) -> None:
+        self.node.session.put(self.node.keys.stream(STREAMS["decision/yield"]), data)
+
+    def cycle(self, variant: object, seq: int, speed: float = 0.0) -> None:
+        self.t = round(self.t + 0.1, 6)
+        self.ego(speed)
+        self.decide(variant, seq)
+
+    def last(self) -> BehaviorState | None:
+        with self.lock:
+            return self.states[-1] if self.states else None
+
+    def with_seq(self, seq: int) -> list[BehaviorState]:
+        with self.lock:
+            return [s for s in self.states if s.source_seq == seq]
+
+    def latest_diag(self) -> Diagnostics | None:
+        with self.lock:
+            return self.diags[-1] if self.diags else None
+
+    def close(self) -> None:
+        self.node.close()
+
+
+@pytest.fixture
+def fsm(processes, router):
+    proc = processes.giveway("fsm", "serve", "--connect", router, name="fsm")
+    client = Client(router)
+    yield proc, client
+    client.close()
+
+
+def _fail_safe(s: BehaviorState | None, text: str) -> bool:
+    return (
+        s is not None
+        and s.state in ("YieldStop", "YieldWait")
+        and s.target_speed == 0.0
+        and text in s.reason
+    )
+
+
+def test_missing_inputs_give_a_fail_safe_stop_and_diagnostics(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15), "no BehaviorState"
+    assert _fail_safe(c.last(), "fail-safe: no decision received"), c.last()
+    assert c.last().source_seq is None
+    assert wait_until(
+        lambda: (
+            (d := c.latest_diag()) is not None
+            and {"decision/yield", "ego/state"} <= set(d.stale_inputs)
+        ),
+        timeout=10,
+    ), c.latest_diag()
+    assert proc.poll() is None
+
+
+def test_one_state_per_decision_carrying_its_seq(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    for seq in range(1, 11):
+        c.cycle(Clear(stop_line="L1", distance_to_stop_line=60.0 - seq), seq, speed=5.0)
+        time.sleep(0.1)
+    assert wait_until(lambda: all(c.with_seq(s) for s in range(1, 11)), timeout=5), [
+        s.source_seq for s in c.states
+    ]
+    first = c.with_seq(10)[0]
+    assert (
+        first.state == "Forward" and first.target_speed > 5.0 and first.stamp == pytest.approx(c.t)
+    )
+    assert first.source_stamp == pytest.approx(c.t - 0.05)
+    # The heartbeat republishes exactly the last outputs.
+    assert wait_until(lambda: len(c.with_seq(10)) >= 2, timeout=5)
+    assert len({s for s in c.with_seq(10)}) == 1
+
+    for seq in range(11, 16):
+        c.cycle(
+            Yield(
+                stop_line="L1", distance_to_stop_line=40.0, yield_to=[7], reason="collision with 7"
+            ),
+            seq,
+            speed=5.0,
+        )
+        time.sleep(0.1)
+    assert wait_until(lambda: bool(c.with_seq(15)), timeout=5)
+    s = c.with_seq(15)[0]
+    assert s.state == "YieldStop" and "[7]" in s.reason and s.stop_distance == pytest.approx(39.0)
+    assert proc.poll() is None
+
+
+def test_stale_decision_stops_at_the_last_known_line(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    # The start-up fail-safe stop is left only after clear_hold of clear decisions.
+    for seq in range(1, 11):
+        c.cycle(Clear(stop_line="L9", distance_to_stop_line=50.0), seq, speed=0.0)
+        time.sleep(0.1)
+    assert wait_until(
+        lambda: bool(c.with_seq(10)) and c.with_seq(10)[0].state == "Forward", timeout=5
+    )
+    # Decisions stop; ego state keeps flowing.
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not _fail_safe(c.last(), "stale decision"):
+        c.t = round(c.t + 0.1, 6)
+        c.ego(0.0)
+        time.sleep(0.1)
+    s = c.last()
+    assert (
+        s is not None
+        and s.state in ("YieldStop", "YieldWait")
+        and s.reason.startswith("fail-safe: stale decision")
+    ), s
+    assert s.source_seq is None and s.stop_distance == pytest.approx(49.0)
+    assert wait_until(
+        lambda: (d := c.latest_diag()) is not None and "decision/yield" in d.stale_inputs, timeout=5
+    )
+    assert proc.poll() is None
+
+
+def test_bad_decisions_are_rejected_and_the_node_keeps_running(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    good = YieldDecision(
+        stamp=1.0,
+        source_stamp=1.0,
+        source_seq=1,
+        decision=Clear(stop_line="L", distance_to_stop_line=9.0),
+    )
+    body = msgpack.unpackb(encode(good, seq=int(time.time() * 1000), source="decider"), raw=False)
+    body["version"] = [2, 0]
+    c.raw_decision(b"\x00not msgpack\xff")
+    c.raw_decision(msgpack.packb(body, use_bin_type=True))
+    body["version"], body["seq"] = [1, 0], body["seq"] + 1
+    body["payload"]["decision"]["distance_to_stop_line"] = float("nan")
+    c.raw_decision(msgpack.packb(body, use_bin_type=True))
+    c.raw_decision(
+        encode(
+            EgoState(
+                stamp=1.0,
+                pose=Pose(x=0, y=0, yaw=0),
+                speed=1.0,
+                dimensions=Dimensions(length=4, width=2),
+            ),
+            seq=5,
+            source="x",
+        )
+    )
+
+    def reasons() -> list[str]:
+        d = c.latest_diag()
+        return [r.reason for r in d.rejections if r.stream == "decision/yield"] if d else []
+
+    assert wait_until(lambda: len(reasons()) >= 4, timeout=10), reasons()
+    text = " ".join(reasons())
+    assert "not a msgpack document" in text and "major version 2" in text
+    assert "distance_to_stop_line" in text and "expected YieldDecision" in text
+    assert _fail_safe(c.last(), "fail-safe: no decision received"), c.last()
+    assert proc.poll() is None
+    # Still serving: a valid decision is answered.
+    c.cycle(Clear(stop_line="L", distance_to_stop_line=30.0), 77, speed=3.0)
+    assert wait_until(lambda: bool(c.with_seq(77)), timeout=5)
+
+
+def test_fail_safe_variant_and_missing_ego_state_stop(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    c.t += 0.1
+    c.decide(Clear(stop_line="L2", distance_to_stop_line=30.0), 1)  # no EgoState ever sent
+    assert wait_until(lambda: bool(c.with_seq(1)), timeout=5)
+    assert _fail_safe(c.with_seq(1)[0], "no EgoState received"), c.with_seq(1)[0]
+    for seq in range(2, 5):
+        c.cycle(
+            FailSafe(reason="prediction stale", stop_line="L2", distance_to_stop_line=30.0),
+            seq,
+            speed=0.0,
+        )
+        time.sleep(0.1)
+    assert wait_until(lambda: bool(c.with_seq(4)), timeout=5)
+    s = c.with_seq(4)[0]
+    assert s.state in ("YieldStop", "YieldWait") and s.reason.startswith(
+        "fail-safe: decider: prediction stale"
+    ), s
+    assert s.stop_distance == pytest.approx(29.0) and s.target_speed == 0.0
+    assert proc.poll() is None

@@ -1,0 +1,88 @@
+"""FSM parameters: one YAML with every field, validated, documented in the README table."""
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+from giveway.schemas.v1 import Clear, FailSafe, Leader, NoYieldArea, Yield, YieldDecision
+from giveway.services.fsm.node import decision_from_message
+from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
+
+from giveway.runtime.params import ParamsError, load_params
+
+README = Path(DEFAULT_PARAMS).with_name("README.md")
+
+
+def test_yaml_sets_every_parameter_and_validates() -> None:
+    data = yaml.safe_load(DEFAULT_PARAMS.read_text())
+    assert set(data) == set(FsmParams.model_fields)
+    params = load_params(FsmParams, DEFAULT_PARAMS)
+    assert params.clear_hold == 0.5  # Autoware intersection module's stop->go hold
+
+
+def test_every_parameter_has_a_unit_and_a_readme_row() -> None:
+    text = README.read_text()
+    for name, field in FsmParams.model_fields.items():
+        assert re.search(r"\[[^\]]+\]", field.description or ""), f"{name} has no unit"
+        row = re.search(rf"^\| `{name}` \| ([^|]+) \| ([^|]+) \|", text, re.M)
+        assert row, f"{name} missing from the README table"
+        default = float(yaml.safe_load(DEFAULT_PARAMS.read_text())[name])
+        assert float(row.group(2).strip()) == pytest.approx(default), f"README default of {name}"
+
+
+@pytest.mark.parametrize(
+    "override,problem",
+    [
+        ("max_decel=0", "max_decel"),
+        ("cruise_speed=-1", "cruise_speed"),
+        ("brake_start_decel=4", "brake_start_decel"),
+        ("max_emergency_decel=1", "max_emergency_decel"),
+        ("unknown_knob=1", "unknown_knob"),
+    ],
+)
+def test_invalid_parameters_are_rejected_with_the_field(override: str, problem: str) -> None:
+    with pytest.raises(ParamsError, match=problem):
+        load_params(FsmParams, DEFAULT_PARAMS, [override])
+
+
+def test_decision_conversion_keeps_what_the_core_needs() -> None:
+    base = {"stamp": 1.0, "source_stamp": 0.9, "source_seq": 4}
+    y = decision_from_message(
+        YieldDecision(
+            **base,
+            decision=Yield(
+                stop_line="L",
+                stop_line_kind="stop",
+                distance_to_stop_line=12.0,
+                yield_to=[3],
+                reason="r",
+            ),
+            leader=Leader(track_id=2, gap=9.0, speed=3.0),
+        )
+    )
+    assert (
+        y.kind,
+        y.stop_line,
+        y.stop_line_kind,
+        y.distance_to_stop_line,
+        y.yield_to,
+        y.reason,
+    ) == ("yield", "L", "stop", 12.0, (3,), "r")
+    assert y.leader is not None and (y.leader.gap, y.leader.speed, y.leader.track_id) == (
+        9.0,
+        3.0,
+        2,
+    )
+    c = decision_from_message(
+        YieldDecision(**base, decision=Clear(stop_line="L", distance_to_stop_line=-1.0))
+    )
+    assert (c.kind, c.distance_to_stop_line, c.leader) == ("clear", -1.0, None)
+    f = decision_from_message(
+        YieldDecision(
+            **base, decision=FailSafe(reason="no map", stop_line="L", distance_to_stop_line=5.0)
+        )
+    )
+    assert (f.kind, f.stop_line_kind, f.reason) == ("fail_safe", None, "no map")
+    n = decision_from_message(YieldDecision(**base, decision=NoYieldArea(horizon=200.0)))
+    assert (n.kind, n.stop_line) == ("no_yield_area", None)
