@@ -28,6 +28,8 @@ from giveway.schemas.v1 import Diagnostics
 M = TypeVar("M", bound=BaseModel)
 Handler = Callable[[Any, Envelope], None]
 
+LATCH_HEARTBEAT_S = 0.5
+
 
 def _initial_seq() -> int:
     # Milliseconds since the epoch: a restarted producer continues above its old
@@ -42,8 +44,14 @@ class Publisher:
         self._node = node
         self._seq = itertools.count(_initial_seq())
         if stream.latched:
+            # Cache for late joiners; the heartbeat lets a subscriber that raced the
+            # first publication notice what it missed and fetch it from the cache.
             self._pub: Any = zext.declare_advanced_publisher(
-                node.session, key, cache=zext.CacheConfig(max_samples=1), publisher_detection=True
+                node.session,
+                key,
+                cache=zext.CacheConfig(max_samples=1),
+                sample_miss_detection=zext.MissDetectionConfig(heartbeat=LATCH_HEARTBEAT_S),
+                publisher_detection=True,
             )
         else:
             self._pub = node.session.declare_publisher(key)
@@ -127,6 +135,7 @@ class Node:
                 key,
                 on_sample,
                 history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1),
+                recovery=zext.RecoveryConfig(heartbeat=True),
             )
         else:
             sub = self.session.declare_subscriber(key, on_sample)

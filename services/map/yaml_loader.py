@@ -1,0 +1,122 @@
+"""Native YAML maps: small hand-written maps for tests and docs (format in README.md)."""
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+import yaml
+from giveway.services.map.model import (
+    LaneData,
+    MapLoadError,
+    MapModel,
+    StopLineData,
+    lane_waypoints,
+    pose_on_lane,
+)
+from giveway.services.map.params import MapParams
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from giveway.geometry import point_at
+
+Point = tuple[float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class YamlLane(_Strict):
+    id: Annotated[str, Field(min_length=1, max_length=128)]
+    centerline: Annotated[list[Point], Field(min_length=2, description="[[x, y], ...] in metres")]
+    successors: list[str] = []
+    left: str | None = None
+    right: str | None = None
+    speed_limit: float | None = Field(default=None, gt=0.0, le=100.0, description="[m/s]")
+    width: float | None = Field(default=None, gt=0.0, le=20.0, description="[m]")
+    is_junction: bool = False
+
+
+class YamlStopLine(_Strict):
+    lane: str
+    kind: Literal["yield", "stop", "traffic_light", "all_way_stop"]
+    id: str | None = None
+    source: str | None = None
+    at: float | None = Field(default=None, ge=0.0, description="[m] along the lane; default its end")
+    right_of_way_lanes: list[str] | None = None
+
+
+class YamlMap(_Strict):
+    map_id: str = "yaml_map"
+    lanes: Annotated[list[YamlLane], Field(min_length=1)]
+    stop_lines: list[YamlStopLine] = []
+
+
+def load_yaml(path: Path, params: MapParams) -> MapModel:
+    if not path.is_file():
+        raise MapLoadError(f"map file {path} does not exist")
+    try:
+        doc = YamlMap.model_validate(yaml.safe_load(path.read_text()) or {})
+    except yaml.YAMLError as exc:
+        raise MapLoadError(f"{path} is not valid YAML: {' '.join(str(exc).split())}") from None
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
+        raise MapLoadError(f"{path}: {problems}") from None
+    return build_yaml_map(doc, params)
+
+
+def build_yaml_map(doc: YamlMap, params: MapParams) -> MapModel:
+    ids = [lane.id for lane in doc.lanes]
+    if len(set(ids)) != len(ids):
+        raise MapLoadError(f"lane ids repeat: {sorted({i for i in ids if ids.count(i) > 1})}")
+    known = set(ids)
+    warnings = []
+    predecessors: dict[str, list[str]] = {i: [] for i in ids}
+    for lane in doc.lanes:
+        for ref in [*lane.successors, lane.left, lane.right]:
+            if ref is not None and ref not in known:
+                warnings.append(f"lane {lane.id} refers to unknown lane {ref}; reference dropped")
+        for s in lane.successors:
+            if s in known:
+                predecessors[s].append(lane.id)
+    lanes = {}
+    for lane in doc.lanes:
+        try:
+            waypoints, coarse = lane_waypoints(np.array(lane.centerline), params.waypoint_spacing)
+        except MapLoadError as exc:
+            raise MapLoadError(f"lane {lane.id}: {exc}") from None
+        if coarse:
+            warnings.append(f"lane {lane.id}: {coarse}")
+        lanes[lane.id] = LaneData(
+            id=lane.id,
+            waypoints=waypoints,
+            successors=tuple(s for s in lane.successors if s in known),
+            predecessors=tuple(predecessors[lane.id]),
+            left=lane.left if lane.left in known else None,
+            right=lane.right if lane.right in known else None,
+            speed_limit=lane.speed_limit or params.default_speed_limit,
+            width=lane.width or params.default_lane_width,
+            is_junction=lane.is_junction,
+        )
+    stops = []
+    for line in doc.stop_lines:
+        if line.lane not in lanes:
+            raise MapLoadError(f"stop line on unknown lane {line.lane!r}")
+        wp = lanes[line.lane].waypoints
+        point = None
+        if line.at is not None:
+            point = point_at(wp, line.at)[0, :2]
+        pose, _ = pose_on_lane(wp, point)
+        sid = line.id or f"stop:{line.lane}"
+        stops.append(
+            StopLineData(
+                id=sid,
+                lane=line.lane,
+                pose=pose,
+                kind=line.kind,
+                source=line.source or sid,
+                right_of_way_lanes=None if line.right_of_way_lanes is None else tuple(line.right_of_way_lanes),
+            )
+        )
+    if len({s.id for s in stops}) != len(stops):
+        raise MapLoadError("stop line ids repeat (give each an id)")
+    return MapModel(map_id=doc.map_id[:128], lanes=lanes, stop_lines=stops, warnings=warnings, source_format="yaml")

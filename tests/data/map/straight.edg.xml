@@ -1,0 +1,3 @@
+<edges>
+  <edge id="AB" from="A" to="B" numLanes="2" speed="13.89"/>
+</edges>

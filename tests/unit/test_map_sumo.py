@@ -1,0 +1,138 @@
+"""SUMO loader on networks netconvert builds at test time, checked against sumolib's link states."""
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sumolib
+from giveway.services.map import MapModel, MapParams, ego_route, load_map, route_lanes
+from giveway.services.map.sumo_loader import MINOR_STATES
+
+DATA = Path(__file__).parents[1] / "data" / "map"
+NETWORKS = ("crossroads", "tjunction", "roundabout", "onramp")
+
+
+def build_net(name: str, out_dir: Path) -> Path:
+    out = out_dir / f"{name}.net.xml"
+    cmd = ["netconvert", "--node-files", str(DATA / f"{name}.nod.xml"), "--edge-files", str(DATA / f"{name}.edg.xml"),
+           "--no-turnarounds", "--roundabouts.guess", "--output-file", str(out)]
+    if (DATA / f"{name}.con.xml").exists():
+        cmd += ["--connection-files", str(DATA / f"{name}.con.xml")]
+    subprocess.run(cmd, check=True, capture_output=True, timeout=60)
+    return out
+
+
+@pytest.fixture(scope="module")
+def nets(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("nets")
+    return {name: build_net(name, out) for name in (*NETWORKS, "straight")}
+
+
+@pytest.fixture(scope="module")
+def models(nets: dict[str, Path]) -> dict[str, MapModel]:
+    return {name: load_map(path) for name, path in nets.items()}
+
+
+def _link_states(net_path: Path) -> dict[str, set[str]]:
+    """Link states of every normal (non-internal) lane that has links, read by sumolib."""
+    net = sumolib.net.readNet(str(net_path), withInternal=True)
+    states: dict[str, set[str]] = {}
+    for edge in net.getEdges(withInternal=False):
+        for lane in edge.getLanes():
+            got = {c.getState() for c in lane.getOutgoing()}
+            if got:
+                states[lane.getID()] = got
+    return states
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_every_minor_approach_gets_a_line_and_no_major_one(name: str, nets, models) -> None:
+    model = models[name]
+    lines = {s.lane: s for s in model.stop_lines}
+    states = _link_states(nets[name])
+    minor = {lane for lane, st in states.items() if st & set(MINOR_STATES)}
+    assert minor, "each test network has at least one approach that gives way"
+    assert set(lines) == minor
+    for lane, st in states.items():
+        if lane in lines:
+            assert lines[lane].kind == ("stop" if "s" in st else "all_way_stop" if "w" in st else "yield")
+            assert lines[lane].id == f"stop:{lane}" and lines[lane].source == lane
+        else:
+            assert st <= {"M", "="}, f"{lane} has links {st} but no stop line"
+
+
+def test_expected_yield_approaches(models) -> None:
+    yields = {name: {s.lane for s in m.stop_lines if s.kind == "yield"} for name, m in models.items()}
+    assert {"NC_0", "SC_0"} <= yields["crossroads"]
+    assert "ST_0" in yields["tjunction"]
+    assert yields["roundabout"] == {"inN_0", "inS_0", "inE_0", "inW_0"}
+    assert yields["onramp"] == {"ramp_0"}
+    ring = [k for k in models["roundabout"].lanes if k.startswith("ring")]
+    assert ring and not set(ring) & yields["roundabout"]
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_shapes_ids_and_junction_lanes_follow_sumolib_exactly(name: str, nets, models) -> None:
+    net = sumolib.net.readNet(str(nets[name]), withInternal=True)
+    model = models[name]
+    sumo_ids = {lane.getID() for e in net.getEdges(withInternal=True) for lane in e.getLanes()}
+    assert set(model.lanes) == sumo_ids
+    for e in net.getEdges(withInternal=True):
+        for lane in e.getLanes():
+            ours = model.lanes[lane.getID()]
+            shape = np.array(lane.getShape())[:, :2]
+            assert ours.is_junction == lane.getID().startswith(":")
+            # every vertex of the SUMO shape is a waypoint, unchanged (no offset, no projection)
+            for vertex in shape:
+                assert np.min(np.hypot(*(ours.waypoints[:, :2] - vertex).T)) < 1e-9
+            assert ours.speed_limit == pytest.approx(lane.getSpeed())
+            assert ours.width == pytest.approx(lane.getWidth())
+            expected = [c.getViaLaneID() or c.getToLane().getID() for c in lane.getOutgoing()]
+            assert list(ours.successors) == list(dict.fromkeys(expected))
+
+
+def test_stop_line_pose_is_the_end_of_the_incoming_lane(nets, models) -> None:
+    net = sumolib.net.readNet(str(nets["tjunction"]), withInternal=True)
+    line = next(s for s in models["tjunction"].stop_lines if s.lane == "ST_0")
+    shape = np.array(net.getLane("ST_0").getShape())
+    d = shape[-1] - shape[-2]
+    assert line.pose == pytest.approx((shape[-1, 0], shape[-1, 1], np.arctan2(d[1], d[0])))
+
+
+def test_route_through_a_junction_goes_via_internal_lanes(models) -> None:
+    model = models["crossroads"]
+    lanes = route_lanes(model, "SC_0", "CE_0")
+    assert lanes[0] == "SC_0" and lanes[-1] == "CE_0"
+    assert all(model.lanes[x].is_junction for x in lanes[1:-1]) and len(lanes) >= 3
+    route = ego_route(model, lanes)
+    assert route.arc_length[-1] == pytest.approx(sum(model.lanes[x].length for x in lanes), rel=1e-6)
+    left_turn = route_lanes(model, "WC_0", "CN_0")
+    assert len(left_turn) == 4  # the left turn waits at an internal junction: two internal lanes
+
+
+def test_roundabout_route_circulates_the_ring(models) -> None:
+    model = models["roundabout"]
+    lanes = route_lanes(model, "inS_0", "outW_0")
+    assert any(x.startswith("ring") for x in lanes)
+    assert lanes[0] == "inS_0" and lanes[-1] == "outW_0"
+
+
+def test_onramp_main_lanes_are_neighbours(models) -> None:
+    model = models["onramp"]
+    assert model.lanes["main_in_0"].left == "main_in_1"
+    assert model.lanes["main_in_1"].right == "main_in_0"
+    assert model.lanes["main_in_1"].left is None
+
+
+def test_network_without_junctions_loads_with_a_warning(models) -> None:
+    model = models["straight"]
+    assert model.stop_lines == []
+    assert any("no junctions" in w for w in model.warnings)
+    assert set(model.lanes) == {"AB_0", "AB_1"}
+
+
+def test_waypoint_spacing_parameter_applies(nets) -> None:
+    model = load_map(nets["onramp"], MapParams(waypoint_spacing=0.25))
+    steps = np.hypot(*np.diff(model.lanes["main_in_0"].waypoints[:, :2], axis=0).T)
+    assert steps.max() <= 0.25 + 1e-9
