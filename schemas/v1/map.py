@@ -48,6 +48,11 @@ class StopLine(Message):
     right_of_way_lanes: Annotated[list[Identifier], Field(max_length=256)] | None = Field(
         default=None, description="lanes with priority over this one, where the map states it (informative)"
     )
+    yield_links: Annotated[list[Identifier], Field(max_length=64)] | None = Field(
+        default=None,
+        description="successor lanes whose link gives way here (e.g. only the left turn of a main-road lane); "
+        "None: every link leaving the lane",
+    )
 
 
 class StopLines(Message):

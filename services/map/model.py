@@ -51,6 +51,7 @@ class StopLineData:
     kind: str
     source: str
     right_of_way_lanes: tuple[str, ...] | None = None
+    yield_links: tuple[str, ...] | None = None  # successors that give way here; None: all
 
 
 @dataclass
@@ -112,6 +113,7 @@ class MapModel:
                     kind=s.kind,
                     source=s.source,
                     right_of_way_lanes=None if s.right_of_way_lanes is None else tuple(s.right_of_way_lanes),
+                    yield_links=None if s.yield_links is None else tuple(s.yield_links),
                 )
                 for s in stop_lines.stop_lines
             ],
@@ -213,4 +215,5 @@ def _stop_message(s: StopLineData) -> StopLine:
         kind=s.kind,  # type: ignore[arg-type]
         source=s.source,
         right_of_way_lanes=None if s.right_of_way_lanes is None else list(s.right_of_way_lanes),
+        yield_links=None if s.yield_links is None else list(s.yield_links),
     )

@@ -47,6 +47,8 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
     shapes: dict[str, np.ndarray] = {}
     successors: dict[str, list[str]] = {}
     link_kinds: dict[str, set[str]] = {}
+    # A main-road lane may give way on one link only (its left turn): the line names those links.
+    minor_links: dict[str, list[str]] = {}
     for edge in net.getEdges(withInternal=True):
         if edge.getFunction() in ("walkingarea", "crossing"):
             continue
@@ -60,6 +62,7 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
             shapes[lane_id] = shape
             succ: list[str] = []
             kinds: set[str] = set()
+            links: list[str] = []
             for conn in lane.getOutgoing():
                 via = conn.getViaLaneID()
                 target = via or conn.getToLane().getID()
@@ -67,11 +70,14 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
                     succ.append(target)
                 if conn.getTLSID():
                     kinds.add("traffic_light")
+                    links.append(target)
                 elif conn.getState() in MINOR_STATES:
                     kinds.add(MINOR_STATES[conn.getState()])
+                    links.append(target)
             successors[lane_id] = succ
             if kinds and edge.getFunction() != "internal":
                 link_kinds[lane_id] = kinds
+                minor_links[lane_id] = links
     if not shapes:
         raise MapLoadError(f"{path}: no lane a passenger car may use")
 
@@ -113,7 +119,17 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
     for lane_id, kinds in link_kinds.items():
         kind = next(k for k in KIND_ORDER if k in kinds)
         pose, _ = pose_on_lane(shapes[lane_id], None)
-        stops.append(StopLineData(id=f"stop:{lane_id}", lane=lane_id, pose=pose, kind=kind, source=lane_id))
+        links = tuple(s for s in minor_links[lane_id] if s in shapes)
+        stops.append(
+            StopLineData(
+                id=f"stop:{lane_id}",
+                lane=lane_id,
+                pose=pose,
+                kind=kind,
+                source=lane_id,
+                yield_links=None if set(links) == set(successors[lane_id]) else links,
+            )
+        )
 
     junctions = [n for n in net.getNodes() if n.getType() not in ("dead_end",) and n.getIncoming() and n.getOutgoing()]
     if not junctions:

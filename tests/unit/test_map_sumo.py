@@ -136,3 +136,17 @@ def test_waypoint_spacing_parameter_applies(nets) -> None:
     model = load_map(nets["onramp"], MapParams(waypoint_spacing=0.25))
     steps = np.hypot(*np.diff(model.lanes["main_in_0"].waypoints[:, :2], axis=0).T)
     assert steps.max() <= 0.25 + 1e-9
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_a_line_names_exactly_the_links_that_give_way(name: str, nets, models) -> None:
+    net = sumolib.net.readNet(str(nets[name]), withInternal=True)
+    for line in models[name].stop_lines:
+        conns = net.getLane(line.lane).getOutgoing()
+        minor = {c.getViaLaneID() or c.getToLane().getID() for c in conns if c.getState() in MINOR_STATES}
+        every = {c.getViaLaneID() or c.getToLane().getID() for c in conns}
+        if minor == every:
+            assert line.yield_links is None, f"{line.id}: every link gives way, the line must apply to all"
+        else:
+            # A main-road lane whose turn gives way: going straight on must not meet this line.
+            assert set(line.yield_links) == minor, line.id

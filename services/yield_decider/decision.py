@@ -1,0 +1,580 @@
+"""What both implementations of the decision share: inputs, state, yield-area discovery,
+agent paths, and turning per-agent results into the closed YieldDecision variant.
+
+The two evaluators (``core`` vectorised, ``reference`` per-waypoint loops) differ only in
+filter 1 (route followers) and in filter 2 plus the collision check on agent paths; they
+plug into :func:`decide_with`.
+"""
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from giveway.schemas.v1 import (
+    AgentVerdict,
+    Clear,
+    Committed,
+    EgoRoute,
+    EgoState,
+    FailSafe,
+    Lane,
+    Leader,
+    MapLanes,
+    NoYieldArea,
+    PredictedObject,
+    PredictedObjects,
+    StopLine,
+    StopLines,
+    TrackedObject,
+    Yield,
+    YieldDecision,
+)
+from giveway.services.yield_decider.params import DeciderParams
+
+from giveway import geometry
+
+# (t [s], x [m], y [m], yaw [rad], v [m/s]) as in schemas.v1.common.TimedPoint
+Point = tuple[float, float, float, float, float]
+
+
+@dataclass(frozen=True)
+class DeciderInputs:
+    """One cycle's inputs; ``None`` means that input has not arrived (the decision fails safe)."""
+
+    predictions: PredictedObjects
+    ego: EgoState | None = None
+    route: EgoRoute | None = None
+    stop_lines: StopLines | None = None
+    lanes: MapLanes | None = None
+
+
+@dataclass(frozen=True)
+class DeciderState:
+    """What the decision remembers between cycles (hold-clear hysteresis, pass-judge latch)."""
+
+    stop_line: str | None = None
+    last_kind: str | None = None
+    last_collision: float | None = None  # pipeline time of the last cycle with a collision
+    yield_to: tuple[int, ...] = ()
+    committed: bool = False
+
+
+@dataclass(frozen=True)
+class RouteFrame:
+    """Ego's route resampled to ``route_spacing``, coordinates relative to ``origin``."""
+
+    xy: np.ndarray  # (N, 2) [m]
+    yaw: np.ndarray  # (N,) [rad]
+    s: np.ndarray  # (N,) [m] along the route
+    lane_ids: list[str]
+    origin: tuple[float, float]
+    lanes: frozenset[str]
+
+
+@dataclass(frozen=True)
+class Area:
+    stop_line: StopLine
+    s_stop: float  # [m] along the route
+    s_end: float  # [m] end of the conflict zone along the route
+    distance: float  # [m] stop line minus ego, negative once past
+    lanes_before: frozenset[str]  # route lanes up to the stop line
+
+
+@dataclass(frozen=True)
+class Path:
+    """One mode of one agent as timed points in the map frame."""
+
+    agent: int
+    mode: int
+    points: list[Point]
+    joins_before: (
+        bool  # the mode's lanes allow it to join ego's route before the line (or are unknown)
+    )
+    length: float  # [m] agent length
+    width: float  # [m] agent width
+
+
+@dataclass(frozen=True)
+class FollowerResult:
+    """Filter 1 for one agent (paper eq. 1-2)."""
+
+    follower: bool
+    b: float | None  # None when the route runs along the agent's y axis (no intercept)
+    dtheta: float
+    s_along: float  # [m] the agent's position along the route
+
+
+@dataclass(frozen=True)
+class PathResult:
+    """Filter 2 and the collision check for one path."""
+
+    status: str  # "none" (never meets the route), "before" (meets it before the line), "voi"
+    in_box: bool = False  # some pair of waypoint and path point fell inside the safety box
+    collision: bool = False
+    ttc: float | None = None
+    lateral_gap: float | None = None
+    longitudinal_gap: float | None = None
+    conflict_s: float | None = None  # [m] first route arc length of a (colliding, else in-box) pair
+
+
+@dataclass(frozen=True)
+class EgoView:
+    s: float  # [m] ego along the route
+    speed: float  # [m/s] used for the time costs, at least ego_min_speed
+    length: float
+    width: float
+
+
+FollowerFn = Callable[[RouteFrame, Sequence[PredictedObject], DeciderParams], list[FollowerResult]]
+PathFn = Callable[[RouteFrame, EgoView, Area, Sequence[Path], DeciderParams], list[PathResult]]
+
+REQUIRED = ("ego/state", "ego/route", "map/stop_lines", "map/lanes")
+
+
+def missing_inputs(
+    inputs: DeciderInputs, params: DeciderParams, now: float
+) -> tuple[list[str], str | None]:
+    """Inputs that are absent or stale, and the reason for the fail-safe decision."""
+    present = {
+        "ego/state": inputs.ego is not None,
+        "ego/route": inputs.route is not None,
+        "map/stop_lines": inputs.stop_lines is not None,
+        "map/lanes": inputs.lanes is not None,
+    }
+    missing = [name for name in REQUIRED if not present[name]]
+    if missing:
+        return missing, "missing " + ", ".join(missing)
+    assert inputs.ego is not None
+    age = now - inputs.ego.stamp
+    if abs(age) > params.max_ego_age:
+        return [
+            "ego/state"
+        ], f"ego state is {age:.3f} s from the prediction stamp (limit {params.max_ego_age} s)"
+    return [], None
+
+
+def route_frame(route: EgoRoute, origin: tuple[float, float], params: DeciderParams) -> RouteFrame:
+    raw = np.asarray([(x - origin[0], y - origin[1]) for x, y, _ in route.waypoints], dtype=float)
+    keep = np.concatenate(([True], np.hypot(*np.diff(raw, axis=0).T) > 1e-9))
+    ids = [lane for lane, k in zip(route.lane_ids, keep, strict=True) if k]
+    raw = raw[keep]
+    if len(raw) < 2:
+        raise ValueError("ego's route has fewer than two distinct waypoints")
+    res = geometry.resample(raw, params.route_spacing)
+    s_raw = geometry.arc_lengths(raw)
+    s = geometry.arc_lengths(res[:, :2])
+    # a resampled point belongs to the raw segment it lies on; that segment's first waypoint names the lane
+    idx = np.clip(np.searchsorted(s_raw, s, side="right") - 1, 0, len(raw) - 1)
+    return RouteFrame(
+        xy=res[:, :2].copy(),
+        yaw=res[:, 2].copy(),
+        s=s,
+        lane_ids=[ids[i] for i in idx],
+        origin=origin,
+        lanes=frozenset(ids),
+    )
+
+
+def ego_on_route(frame: RouteFrame, ego: EgoState) -> float:
+    p = np.array([[ego.pose.x - frame.origin[0], ego.pose.y - frame.origin[1]]])
+    return float(geometry.project(p, frame.xy).arc_length[0])
+
+
+def find_area(
+    frame: RouteFrame,
+    s_ego: float,
+    stop_lines: StopLines,
+    lanes: dict[str, Lane],
+    params: DeciderParams,
+) -> Area | None:
+    """The first give-way stop line on the route within the horizon whose conflict zone ego is not past."""
+    kinds = set(params.yield_kinds)
+    best: Area | None = None
+    ids = frame.lane_ids
+    for line in stop_lines.stop_lines:
+        if line.kind not in kinds or line.lane not in frame.lanes:
+            continue
+        first = ids.index(line.lane)
+        last = first
+        while last + 1 < len(ids) and ids[last + 1] == line.lane:
+            last += 1
+        if line.yield_links is not None and (last + 1 >= len(ids) or ids[last + 1] not in line.yield_links):
+            continue  # ego takes a link of this lane that has priority (e.g. straight on past a left turn)
+        lo, hi = max(first - 1, 0), min(last + 1, len(ids) - 1)
+        pose = np.array([[line.pose.x - frame.origin[0], line.pose.y - frame.origin[1]]])
+        s_stop = float(frame.s[lo] + geometry.project(pose, frame.xy[lo : hi + 1]).arc_length[0])
+        junction_end = s_stop
+        j = int(np.searchsorted(frame.s, s_stop, side="right"))
+        while j < len(ids) and ids[j] in lanes and lanes[ids[j]].is_junction:
+            junction_end = float(frame.s[j])
+            j += 1
+        s_end = s_stop + max(params.conflict_zone_length, junction_end - s_stop)
+        distance = s_stop - s_ego
+        if distance > params.planning_horizon or s_ego > s_end:
+            continue
+        if best is None or s_stop < best.s_stop:
+            before = frozenset(ids[i] for i in range(len(ids)) if frame.s[i] <= s_stop)
+            best = Area(
+                stop_line=line,
+                s_stop=s_stop,
+                s_end=s_end,
+                distance=distance,
+                lanes_before=before | {line.lane},
+            )
+    return best
+
+
+class MapIndex:
+    """Lanes by id and the polylines of lane sequences of one MapLanes message. The map is
+    latched and immutable, so this is built once per map, not once per cycle."""
+
+    MAX_POLYLINES = 4096
+
+    def __init__(self, msg: MapLanes) -> None:
+        self.msg = msg
+        self.lanes = {lane.id: lane for lane in msg.lanes}
+        self._polylines: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray] | None] = {}
+
+    def polyline(self, lane_ids: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+        """Concatenated centrelines of the known lanes of ``lane_ids`` and their arc lengths."""
+        if lane_ids not in self._polylines:
+            if len(self._polylines) >= self.MAX_POLYLINES:
+                self._polylines.clear()
+            known = [self.lanes[lane] for lane in lane_ids if lane in self.lanes]
+            line = np.zeros((0, 2))
+            if known:
+                line = np.concatenate([np.asarray(lane.waypoints, dtype=float)[:, :2] for lane in known])
+                line = line[np.concatenate(([True], np.hypot(*np.diff(line, axis=0).T) > 1e-9))]
+            self._polylines[lane_ids] = (line, geometry.arc_lengths(line)) if len(line) >= 2 else None
+        return self._polylines[lane_ids]
+
+
+_LAST_INDEX: list[MapIndex] = []
+
+
+def map_index(msg: MapLanes) -> MapIndex:
+    """The index of ``msg``, reused while the same message object comes in."""
+    if _LAST_INDEX and _LAST_INDEX[0].msg is msg:
+        return _LAST_INDEX[0]
+    _LAST_INDEX[:] = [MapIndex(msg)]
+    return _LAST_INDEX[0]
+
+
+def agent_paths(
+    area: Area,
+    objects: Sequence[PredictedObject],
+    skip: Sequence[bool],
+    index: "MapIndex",
+    stop_lines: StopLines,
+    params: DeciderParams,
+) -> list[Path]:
+    """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along the mode's lanes."""
+    kinds = set(params.yield_kinds)
+    give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
+    out: list[Path] = []
+    slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> indices into out
+    for i, obj in enumerate(objects):
+        if skip[i]:
+            continue
+        o = obj.object
+        slow = abs(o.v) < params.slow_agent_threshold and not _waiting_at_own_line(
+            obj, give_way_lanes, params
+        )
+        for j, mode in enumerate(obj.modes):
+            if slow:
+                slow_modes.setdefault(tuple(mode.lane_ids), []).append(len(out))
+            joins = not mode.lane_ids or any(lane in area.lanes_before for lane in mode.lane_ids)
+            out.append(Path(i, j, mode.trajectory, joins, o.length, o.width))
+    for key, idx in slow_modes.items():
+        pts = _repredict([objects[out[k].agent].object for k in idx], key, index, params)
+        for k, p in zip(idx, pts, strict=True):
+            out[k] = replace(out[k], points=p)
+    return out
+
+
+def _waiting_at_own_line(
+    obj: PredictedObject, give_way_lanes: dict[str, StopLine], params: DeciderParams
+) -> bool:
+    if params.slow_agent_stop_line_distance <= 0.0:
+        return False
+    o = obj.object
+    for lane in obj.lane_ids:
+        line = give_way_lanes.get(lane)
+        if (
+            line is not None
+            and math.hypot(line.pose.x - o.x, line.pose.y - o.y)
+            < params.slow_agent_stop_line_distance
+        ):
+            return True
+    return False
+
+
+def _repredict(
+    objs: Sequence[TrackedObject], lane_ids: tuple[str, ...], index: "MapIndex", params: DeciderParams
+) -> list[list[Point]]:
+    """The authors' rule for slow agents: drive the mode's lanes at a fixed speed, so a car
+    standing in the roundabout still reaches ego's conflict zone in the check.
+    All agents whose mode follows the same lanes are re-predicted at once."""
+    first = next((index.lanes[lane] for lane in lane_ids if lane in index.lanes), None)
+    limit = first.speed_limit if first is not None else math.inf
+    speed = np.maximum(np.abs([o.v for o in objs]), min(params.slow_agent_speed, limit))[:, None]
+    n = int(math.floor(params.reprediction_horizon / params.reprediction_step + 1e-9)) + 1
+    times = np.arange(n) * params.reprediction_step
+    polyline = index.polyline(lane_ids)
+    if polyline is not None:
+        line, sl = polyline
+        s = (
+            geometry.project(np.array([[o.x, o.y] for o in objs]), line).arc_length[:, None]
+            + speed * times
+        )
+        seg = np.clip(np.searchsorted(sl, s, side="right") - 1, 0, len(line) - 2)
+        d = line[seg + 1] - line[seg]
+        yaw = np.arctan2(d[..., 1], d[..., 0])
+        # past the end of the known lanes: carry on straight
+        over = np.maximum(s - sl[-1], 0.0)
+        x = np.interp(s, sl, line[:, 0]) + over * np.cos(yaw)
+        y = np.interp(s, sl, line[:, 1]) + over * np.sin(yaw)
+    else:
+        heading = np.array([o.yaw for o in objs])[:, None]
+        x = np.array([o.x for o in objs])[:, None] + speed * times * np.cos(heading)
+        y = np.array([o.y for o in objs])[:, None] + speed * times * np.sin(heading)
+        yaw = np.broadcast_to(heading, x.shape)
+    t = np.broadcast_to(times, x.shape)
+    v = np.broadcast_to(speed, x.shape)
+    return [
+        list(zip(*cols, strict=True))
+        for cols in zip(t.tolist(), x.tolist(), y.tolist(), yaw.tolist(), v.tolist(), strict=True)
+    ]
+
+
+def decide_with(
+    followers_fn: FollowerFn,
+    paths_fn: PathFn,
+    inputs: DeciderInputs,
+    state: DeciderState,
+    params: DeciderParams,
+    now: float,
+) -> tuple[YieldDecision, DeciderState]:
+    preds = inputs.predictions
+    missing, reason = missing_inputs(inputs, params, now)
+    if reason is not None:
+        return _wrap(preds, FailSafe(reason=reason, missing_inputs=missing), None), replace(
+            state, last_kind="fail_safe"
+        )
+    ego, route, stop_lines, lanes_msg = inputs.ego, inputs.route, inputs.stop_lines, inputs.lanes
+    assert (
+        ego is not None and route is not None and stop_lines is not None and lanes_msg is not None
+    )
+    index = map_index(lanes_msg)
+    lanes = index.lanes
+    frame = route_frame(route, (ego.pose.x, ego.pose.y), params)
+    s_ego = ego_on_route(frame, ego)
+    objects = preds.objects
+    f1 = followers_fn(frame, objects, params)
+    leader = _leader(objects, f1, s_ego, ego)
+    area = find_area(frame, s_ego, stop_lines, lanes, params)
+    if area is None:
+        agents = [_verdict(objects[i], r, "route_follower") for i, r in enumerate(f1) if r.follower]
+        variant = NoYieldArea(horizon=params.planning_horizon, agents=agents)
+        return _wrap(preds, variant, leader), DeciderState(last_kind=variant.kind)
+    if state.stop_line != area.stop_line.id:
+        # a new line starts fresh, but a fail-safe just before still forbids committing
+        carried = state.last_kind if state.last_kind == "fail_safe" else None
+        state = DeciderState(stop_line=area.stop_line.id, last_kind=carried)
+    view = EgoView(
+        s=s_ego,
+        speed=max(ego.speed, params.ego_min_speed),
+        length=ego.dimensions.length,
+        width=ego.dimensions.width,
+    )
+    paths = agent_paths(area, objects, [r.follower for r in f1], index, stop_lines, params)
+    results = paths_fn(frame, view, area, paths, params)
+    by_agent: dict[int, list[tuple[Path, PathResult]]] = {}
+    for p, r in zip(paths, results, strict=True):
+        by_agent.setdefault(p.agent, []).append((p, r))
+    agents = [
+        _verdict(obj, f1[i], "route_follower")
+        if f1[i].follower
+        else _aggregate(obj, f1[i], by_agent.get(i, []))
+        for i, obj in enumerate(objects)
+    ]
+    variant, state = _choose(area, agents, objects, ego, state, params, now)
+    return _wrap(preds, variant, leader), state
+
+
+def _wrap(preds: PredictedObjects, variant, leader: Leader | None) -> YieldDecision:
+    return YieldDecision(
+        stamp=preds.stamp,
+        source_stamp=preds.source_stamp,
+        source_seq=preds.source_seq,
+        decision=variant,
+        leader=leader,
+    )
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def _verdict(
+    obj: PredictedObject,
+    f1: FollowerResult,
+    verdict: str,
+    mode: int | None = None,
+    r: PathResult | None = None,
+) -> AgentVerdict:
+    m = obj.modes[mode] if mode is not None else None
+    return AgentVerdict(
+        track_id=obj.object.track_id,
+        verdict=verdict,
+        lateral_offset=_finite(f1.b),
+        heading_difference=_finite(f1.dtheta),
+        mode_index=mode,
+        mode_kind=m.kind if m is not None else None,
+        probability=m.probability if m is not None else None,
+        ttc=_finite(r.ttc) if r is not None else None,
+        lateral_gap=_finite(r.lateral_gap) if r is not None else None,
+        longitudinal_gap=_finite(r.longitudinal_gap) if r is not None else None,
+        conflict_arc_length=max(0.0, r.conflict_s)
+        if r is not None and r.conflict_s is not None
+        else None,
+    )
+
+
+def _aggregate(
+    obj: PredictedObject, f1: FollowerResult, modes: list[tuple[Path, PathResult]]
+) -> AgentVerdict:
+    """One verdict per agent over all of its modes (paper 4.2.2: every mode counts, not only the likeliest)."""
+    colliding = [(r.ttc, p.mode, r) for p, r in modes if r.collision]
+    if colliding:
+        _, j, r = min(colliding, key=lambda c: (c[0], c[1]))
+        return _verdict(obj, f1, "collision", j, r)
+    vois = [(p, r) for p, r in modes if r.status == "voi"]
+    if vois:
+        timed = [(r.ttc, p.mode, r) for p, r in vois if r.ttc is not None]
+        if timed:
+            _, j, r = min(timed, key=lambda c: (c[0], c[1]))
+        else:
+            j, r = vois[0][0].mode, vois[0][1]
+        return _verdict(obj, f1, "no_conflict", j, r)
+    before = [(p, r) for p, r in modes if r.status == "before"]
+    if before:
+        return _verdict(obj, f1, "enters_before_stop_line", before[0][0].mode)
+    return _verdict(obj, f1, "no_intersection")
+
+
+def _leader(
+    objects: Sequence[PredictedObject], f1: list[FollowerResult], s_ego: float, ego: EgoState
+) -> Leader | None:
+    ahead = [(r.s_along, i) for i, r in enumerate(f1) if r.follower and r.s_along > s_ego]
+    if not ahead:
+        return None
+    s, i = min(ahead)
+    o = objects[i].object
+    return Leader(
+        track_id=o.track_id,
+        gap=s - s_ego - ego.dimensions.length / 2.0 - o.length / 2.0,
+        speed=o.v * math.cos(f1[i].dtheta),
+    )
+
+
+def _choose(
+    area: Area,
+    agents: list[AgentVerdict],
+    objects: Sequence[PredictedObject],
+    ego: EgoState,
+    state: DeciderState,
+    params: DeciderParams,
+    now: float,
+):
+    line = area.stop_line
+    common = dict(
+        stop_line=line.id,
+        stop_line_kind=line.kind,
+        distance_to_stop_line=area.distance,
+        agents=agents,
+    )
+    colliders = [a for a in agents if a.verdict == "collision"]
+    min_ttc = min((a.ttc for a in colliders if a.ttc is not None), default=None)
+    yield_to = [a.track_id for a in colliders]
+    pj = params.pass_judge_distance(ego.speed)
+    committed = state.committed
+    if (
+        params.pass_judge_enabled
+        and not committed
+        and state.last_kind not in ("yield", "fail_safe")
+        and ego.speed > 0.0
+        and area.distance < pj
+    ):
+        committed = True
+    if committed:
+        emergency = [a for a in colliders if a.ttc is not None and a.ttc < params.emergency_ttc]
+        if emergency:
+            ids = [a.track_id for a in emergency]
+            variant = Yield(
+                **common,
+                yield_to=ids,
+                min_ttc=min_ttc,
+                held=False,
+                reason=f"emergency past the pass-judge line: TTC {min_ttc:.2f} s < {params.emergency_ttc} s with {_ids(ids)}",
+            )
+            return variant, replace(
+                state,
+                committed=True,
+                last_kind="committed",
+                last_collision=now,
+                yield_to=tuple(ids),
+            )
+        variant = Committed(**common, pass_judge_distance=pj)
+        return variant, replace(state, committed=True, last_kind=variant.kind)
+    if colliders:
+        reason = (
+            f"yield to {_ids(yield_to)}: min TTC {min_ttc:.2f} s < {params.time_threshold} s inside the safety box"
+            + _right_of_way_note(line, colliders, objects, params)
+        )
+        variant = Yield(**common, yield_to=yield_to, min_ttc=min_ttc, held=False, reason=reason)
+        return variant, replace(
+            state, last_kind="yield", last_collision=now, yield_to=tuple(yield_to)
+        )
+    if (
+        params.hold_enabled
+        and state.last_collision is not None
+        and now - state.last_collision < params.clear_hold_time
+    ):
+        clear_for = now - state.last_collision
+        variant = Yield(
+            **common,
+            yield_to=list(state.yield_to),
+            min_ttc=None,
+            held=True,
+            reason=f"held: clear for {clear_for:.2f} s of {params.clear_hold_time} s",
+        )
+        return variant, replace(state, last_kind="yield")
+    variant = Clear(**common)
+    return variant, replace(state, last_kind=variant.kind)
+
+
+def _right_of_way_note(
+    line: StopLine,
+    colliders: list[AgentVerdict],
+    objects: Sequence[PredictedObject],
+    params: DeciderParams,
+) -> str:
+    if not params.right_of_way_check or line.right_of_way_lanes is None:
+        return ""
+    priority = set(line.right_of_way_lanes)
+    lanes_of = {
+        o.object.track_id: {lane for m in o.modes for lane in m.lane_ids} | set(o.lane_ids)
+        for o in objects
+    }
+    agree = [a.track_id for a in colliders if lanes_of.get(a.track_id, set()) & priority]
+    other = [a.track_id for a in colliders if a.track_id not in agree]
+    return f"; map right-of-way: on priority lanes {_ids(agree)}, not {_ids(other)}"
+
+
+def _ids(ids: Sequence[int], shown: int = 8) -> str:
+    if len(ids) <= shown:
+        return str(list(ids))
+    head = ", ".join(str(i) for i in ids[:shown])
+    return f"[{head}, ... {len(ids)} agents]"

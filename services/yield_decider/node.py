@@ -1,0 +1,121 @@
+"""The imperative shell of the yield decider: keeps the latest inputs, runs the core once per
+PredictedObjects and publishes the decision; a monotonic watchdog publishes FailSafe when
+predictions stop, so downstream sees fail-safe, never silence."""
+
+import time
+import traceback
+
+from giveway.schemas import Envelope
+from giveway.schemas.v1 import (
+    EgoRoute,
+    EgoState,
+    FailSafe,
+    MapLanes,
+    PredictedObjects,
+    StopLines,
+    YieldDecision,
+)
+from giveway.services.yield_decider import core
+from giveway.services.yield_decider.decision import DeciderInputs, DeciderState, missing_inputs
+from giveway.services.yield_decider.params import DeciderParams
+
+from giveway.runtime import Node, RuntimeConfig
+
+SERVICE = "yield_decider"
+PREDICTIONS = "prediction/objects"
+
+
+class DeciderNode:
+    def __init__(self, params: DeciderParams, runtime: RuntimeConfig | None = None) -> None:
+        self.params = params
+        self.node = Node(SERVICE, runtime)
+        self.state = DeciderState()
+        self.ego: EgoState | None = None
+        self.route: EgoRoute | None = None
+        self.stop_lines: StopLines | None = None
+        self.lanes: MapLanes | None = None
+        self.last_predictions: PredictedObjects | None = None
+        self.last_prediction_at = time.monotonic()  # the watchdog counts from start-up
+        self.last_failsafe_at = -float("inf")
+        self.pub = self.node.publisher("decision/yield")
+        self.node.subscribe("ego/state", self._on_ego)
+        self.node.subscribe("ego/route", self._on_route)
+        self.node.subscribe("map/stop_lines", self._on_stop_lines)
+        self.node.subscribe("map/lanes", self._on_lanes)
+        self.node.subscribe(PREDICTIONS, self._on_predictions)
+        self.node.every(
+            min(params.failsafe_period, params.prediction_timeout) / 2.0, self._watchdog
+        )
+        self.stale = {"ego/state", "ego/route", "map/stop_lines", "map/lanes", PREDICTIONS}
+        self.node.diagnostics.set_stale(self.stale)
+
+    def _on_ego(self, msg: EgoState, _: Envelope) -> None:
+        self.ego = msg
+
+    def _on_route(self, msg: EgoRoute, _: Envelope) -> None:
+        self.route = msg
+        self.node.log.info("route", waypoints=len(msg.waypoints), lanes=len(set(msg.lane_ids)))
+
+    def _on_stop_lines(self, msg: StopLines, _: Envelope) -> None:
+        self.stop_lines = msg
+        self.node.log.info("stop_lines", map=msg.map_id, count=len(msg.stop_lines))
+
+    def _on_lanes(self, msg: MapLanes, _: Envelope) -> None:
+        self.lanes = msg
+        self.node.log.info("lanes", map=msg.map_id, count=len(msg.lanes))
+
+    def _on_predictions(self, msg: PredictedObjects, _: Envelope) -> None:
+        self.last_predictions = msg
+        self.last_prediction_at = time.monotonic()
+        inputs = DeciderInputs(msg, self.ego, self.route, self.stop_lines, self.lanes)
+        missing, _reason = missing_inputs(inputs, self.params, msg.stamp)
+        self.stale = set(missing)
+        self.node.diagnostics.set_stale(self.stale)
+        try:
+            decision, self.state = core.decide(inputs, self.state, self.params, msg.stamp)
+        except Exception as exc:  # a bad route or map must give fail-safe, not silence
+            self.node.reject(PREDICTIONS, f"decision failed: {type(exc).__name__}: {exc}")
+            self.node.log.error("decide_failed", trace=traceback.format_exc(limit=5))
+            decision = self._failsafe(
+                f"decision failed: {type(exc).__name__}: {exc}"[:500], [], msg.stamp
+            )
+        self.pub.put(decision)
+        self.node.diagnostics.count(f"decisions/{decision.decision.kind}")
+
+    def _failsafe(self, reason: str, missing: list[str], stamp: float) -> YieldDecision:
+        last = self.last_predictions
+        return YieldDecision(
+            stamp=max(stamp, 0.0),
+            source_stamp=last.source_stamp if last is not None else 0.0,
+            source_seq=last.source_seq if last is not None else 0,
+            decision=FailSafe(reason=reason, missing_inputs=missing),
+        )
+
+    def _watchdog(self) -> None:
+        now = time.monotonic()
+        silent = now - self.last_prediction_at
+        if (
+            silent < self.params.prediction_timeout
+            or now - self.last_failsafe_at < self.params.failsafe_period
+        ):
+            return
+        self.last_failsafe_at = now
+        # pipeline time is unknown without inputs: the last one seen plus the silence
+        base = (
+            self.last_predictions.stamp
+            if self.last_predictions is not None
+            else (self.ego.stamp if self.ego else 0.0)
+        )
+        self.stale.add(PREDICTIONS)
+        self.node.diagnostics.set_stale(self.stale)
+        self.pub.put(
+            self._failsafe(f"no predictions for {silent:.1f} s", [PREDICTIONS], base + silent)
+        )
+        self.node.diagnostics.count("decisions/fail_safe")
+        self.node.diagnostics.count("watchdog_failsafe")
+
+    def run(self) -> None:
+        self.node.run()
+
+    def close(self) -> None:
+        self.node.close()

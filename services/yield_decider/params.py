@@ -1,0 +1,155 @@
+"""Parameters of the yield decider; defaults live in yield_decider.yaml next to this file."""
+
+import math
+from pathlib import Path
+
+from giveway.schemas.v1 import StopLineKind
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+DEFAULT_PARAMS = Path(__file__).with_name("yield_decider.yaml")
+
+
+class DeciderParams(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    # -- yield area (paper 4.1) ---------------------------------------------------
+    planning_horizon: float = Field(
+        gt=0.0,
+        le=2000.0,
+        description="[m] along ego's route, a yield stop line further than this is ignored",
+    )
+    yield_kinds: list[StopLineKind] = Field(
+        min_length=1, description="stop-line kinds where ego gives way (traffic lights never)"
+    )
+    conflict_zone_length: float = Field(
+        gt=0.0,
+        le=500.0,
+        description="[m] route stretch after the stop line that is checked for conflicts; the area stays active until ego is past it (at least the junction lanes)",
+    )
+    rear_distance: float = Field(
+        ge=0.0, le=500.0, description="[m] route behind ego searched for behavioural intersects"
+    )
+    route_spacing: float = Field(
+        gt=0.0, le=10.0, description="[m] ego's route is resampled to this waypoint spacing"
+    )
+    path_spacing: float = Field(
+        gt=0.0,
+        le=10.0,
+        description="[m] predicted trajectories are densified to at most this point spacing",
+    )
+    # -- filter 1: route followers (paper 4.2.1) ----------------------------------
+    lane_assignment_threshold: float = Field(
+        gt=0.0, le=20.0, description="[m] |b| of eq. (1) below this (and small Δθ): route follower"
+    )
+    max_yaw_deviation: float = Field(
+        gt=0.0,
+        le=90.0,
+        description="[deg] |Δθ| of eq. (2) below this (and small |b|): route follower",
+    )
+    follower_lane_check: bool = Field(
+        description="an agent whose associated lanes are all off ego's route is never a route follower"
+    )
+    # -- filter 2: behavioural intersects (paper 4.2.2) ---------------------------
+    intersect_distance: float = Field(
+        gt=0.0,
+        le=10.0,
+        description="[m] a trajectory point this close to a route waypoint meets ego's route",
+    )
+    stop_line_tolerance: float = Field(
+        ge=0.0,
+        le=10.0,
+        description="[m] a meeting point more than this before the stop line counts as 'before'",
+    )
+    # -- collision check (paper 4.3, eq. 4-5) -------------------------------------
+    time_threshold: float = Field(
+        gt=0.0,
+        le=30.0,
+        description="[s] t_thresh: TTC below this inside the safety box is a collision",
+    )
+    lateral_safety: float = Field(
+        ge=0.0, le=5.0, description="[m] lat_safety: box width w + 2·lat_safety"
+    )
+    longitudinal_safety: float = Field(
+        ge=0.0, le=20.0, description="[m] long_safety: box length l + 2·long_safety"
+    )
+    ego_min_speed: float = Field(
+        gt=0.0,
+        le=30.0,
+        description="[m/s] ego's time costs use max(speed, this) so a stopped ego still judges gaps",
+    )
+    slow_agent_threshold: float = Field(
+        ge=0.0,
+        le=30.0,
+        description="[m/s] agents slower than this are re-predicted along their mode's lanes (0: off)",
+    )
+    slow_agent_speed: float = Field(
+        gt=0.0,
+        le=30.0,
+        description="[m/s] speed of a re-predicted slow agent (capped by its lane's speed limit)",
+    )
+    slow_agent_stop_line_distance: float = Field(
+        ge=0.0,
+        le=100.0,
+        description="[m] a slow agent this close to a give-way line of its own lane keeps its own prediction (0: off)",
+    )
+    reprediction_horizon: float = Field(
+        gt=0.0, le=30.0, description="[s] length of a slow agent's re-predicted path"
+    )
+    reprediction_step: float = Field(
+        gt=0.0, le=5.0, description="[s] time step of a slow agent's re-predicted path"
+    )
+    # -- beyond the paper ---------------------------------------------------------
+    hold_enabled: bool = Field(description="hold-clear hysteresis on/off")
+    clear_hold_time: float = Field(
+        ge=0.0, le=30.0, description="[s] keep yielding until the check was clear this long"
+    )
+    pass_judge_enabled: bool = Field(description="pass-judge line on/off")
+    comfort_deceleration: float = Field(
+        gt=0.0, le=10.0, description="[m/s²] a in the pass-judge distance v²/(2a) + v·t_delay"
+    )
+    pass_judge_delay: float = Field(
+        ge=0.0, le=5.0, description="[s] t_delay in the pass-judge distance"
+    )
+    emergency_ttc: float = Field(
+        ge=0.0,
+        le=10.0,
+        description="[s] a collision with TTC below this yields even when committed",
+    )
+    right_of_way_check: bool = Field(
+        description="cross-check VOIs against StopLine.right_of_way_lanes (reported in the reason)"
+    )
+    # -- node ---------------------------------------------------------------------
+    max_ego_age: float = Field(
+        gt=0.0,
+        le=10.0,
+        description="[s] ego state stamp further than this from the prediction stamp: fail safe",
+    )
+    prediction_timeout: float = Field(
+        gt=0.0,
+        le=60.0,
+        description="[s] no predictions for this long (monotonic clock): publish FailSafe",
+    )
+    failsafe_period: float = Field(
+        gt=0.0,
+        le=10.0,
+        description="[s] period of the watchdog's FailSafe while predictions are missing",
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "DeciderParams":
+        if "traffic_light" in self.yield_kinds:
+            raise ValueError(
+                "yield_kinds must not contain traffic_light: a signalised line is no give-way area"
+            )
+        if self.emergency_ttc > self.time_threshold:
+            raise ValueError("emergency_ttc must not exceed time_threshold")
+        return self
+
+    @property
+    def max_yaw_deviation_rad(self) -> float:
+        return math.radians(self.max_yaw_deviation)
+
+    def pass_judge_distance(self, speed: float) -> float:
+        """[m] v²/(2a) + v·t_delay: closer to the line than this, ego cannot stop comfortably."""
+        v = max(speed, 0.0)
+        return v * v / (2.0 * self.comfort_deceleration) + v * self.pass_judge_delay

@@ -1,0 +1,31 @@
+# Yield decider defaults. Units in brackets; services/yield_decider/README.md says why each value.
+planning_horizon: 200.0            # [m]
+yield_kinds: [yield, stop, all_way_stop]
+conflict_zone_length: 30.0         # [m]
+rear_distance: 30.0                # [m]
+route_spacing: 1.0                 # [m]
+path_spacing: 2.0                  # [m]
+lane_assignment_threshold: 3.0     # [m]
+max_yaw_deviation: 15.0            # [deg]
+follower_lane_check: true
+intersect_distance: 1.5            # [m]
+stop_line_tolerance: 0.5           # [m]
+time_threshold: 3.0                # [s]
+lateral_safety: 0.15               # [m]
+longitudinal_safety: 3.5           # [m]
+ego_min_speed: 3.0                 # [m/s]
+slow_agent_threshold: 5.0          # [m/s]
+slow_agent_speed: 5.0              # [m/s]
+slow_agent_stop_line_distance: 8.0 # [m]
+reprediction_horizon: 8.0          # [s]
+reprediction_step: 0.5             # [s]
+hold_enabled: true
+clear_hold_time: 0.5               # [s]
+pass_judge_enabled: true
+comfort_deceleration: 2.5          # [m/s²]
+pass_judge_delay: 0.5              # [s]
+emergency_ttc: 1.0                 # [s]
+right_of_way_check: true
+max_ego_age: 0.5                   # [s]
+prediction_timeout: 0.5            # [s]
+failsafe_period: 0.5               # [s]

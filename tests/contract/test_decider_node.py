@@ -1,0 +1,199 @@
+"""The yield decider node over real Zenoh: a real router, a real `giveway decider serve`
+process, inputs published from this test with giveway.runtime.Node publishers."""
+
+import threading
+
+import msgpack
+import pytest
+from conftest import wait_until
+from giveway.schemas import STREAMS, encode
+from giveway.schemas.v1 import Diagnostics, YieldDecision
+from giveway.services.yield_decider import scenes
+
+from giveway.runtime import Node, RuntimeConfig
+
+SERVICE = "yield_decider"
+
+
+class Harness:
+    """Publishes the decider's inputs and records its decisions and Diagnostics."""
+
+    def __init__(self, router: str) -> None:
+        self.node = Node("decider_test", RuntimeConfig(connect=[router]))
+        self.pubs = {
+            path: self.node.publisher(path)
+            for path in (
+                "map/lanes",
+                "map/stop_lines",
+                "ego/route",
+                "ego/state",
+                "prediction/objects",
+            )
+        }
+        self.lock = threading.Lock()
+        self.decisions: list[YieldDecision] = []
+        self.diagnostics: list[Diagnostics] = []
+        self.alive = threading.Event()
+        self.node.subscribe("decision/yield", self._on_decision)
+        self.node.subscribe_diagnostics(self._on_diag)
+        self.node.watch_liveliness(
+            lambda name, up: self.alive.set() if name == SERVICE and up else None
+        )
+        self.scene = scenes.figure4()
+
+    def _on_decision(self, msg: YieldDecision, _env) -> None:
+        with self.lock:
+            self.decisions.append(msg)
+
+    def _on_diag(self, msg: Diagnostics, _env) -> None:
+        if msg.service == SERVICE:
+            with self.lock:
+                self.diagnostics.append(msg)
+
+    def publish_map_and_route(self) -> None:
+        inputs = self.scene.inputs()
+        self.pubs["map/lanes"].put(inputs.lanes)
+        self.pubs["map/stop_lines"].put(inputs.stop_lines)
+        self.pubs["ego/route"].put(inputs.route)
+
+    def publish_cycle(
+        self, stamp: float, ego_stamp: float | None = None, *, ego: bool = True
+    ) -> None:
+        inputs = self.scene.inputs(stamp)
+        if ego:
+            self.pubs["ego/state"].put(
+                inputs.ego.model_copy(update={"stamp": stamp if ego_stamp is None else ego_stamp})
+            )
+        self.pubs["prediction/objects"].put(inputs.predictions)
+
+    def decision_at(self, stamp: float) -> YieldDecision | None:
+        with self.lock:
+            return next((d for d in reversed(self.decisions) if d.stamp == stamp), None)
+
+    def until_decision(
+        self, stamp: float, publish, accept=lambda d: True, timeout: float = 15.0
+    ) -> YieldDecision:
+        """Publish (again) until an accepted decision for ``stamp`` arrives: the first samples
+        after discovery, and latched inputs, may still be on their way."""
+        got: list[YieldDecision] = []
+
+        def ready() -> bool:
+            d = self.decision_at(stamp)
+            if d is not None and accept(d):
+                got.append(d)
+                return True
+            publish()
+            return False
+
+        assert wait_until(ready, timeout=timeout, interval=0.3), (
+            f"no decision for stamp {stamp}: {self.decisions[-3:]}"
+        )
+        return got[0]
+
+    def last_diag(self) -> Diagnostics | None:
+        with self.lock:
+            return self.diagnostics[-1] if self.diagnostics else None
+
+    def close(self) -> None:
+        self.node.close()
+
+
+@pytest.fixture
+def decider(processes, router):
+    proc = processes.giveway(
+        "decider",
+        "serve",
+        "--connect",
+        router,
+        "--set",
+        "prediction_timeout=1.0",
+        "--set",
+        "failsafe_period=0.5",
+        name="decider",
+    )
+    h = Harness(router)
+    assert h.alive.wait(20.0), processes.log_of(proc)
+    yield proc, h
+    h.close()
+    assert proc.poll() is None, processes.log_of(proc)  # it kept running through everything
+
+
+def test_missing_then_valid_then_stale_inputs(decider) -> None:
+    proc, h = decider
+    # predictions alone: fail safe, naming what is missing
+    d = h.until_decision(100.0, lambda: h.publish_cycle(100.0, ego=False))
+    assert d.decision.kind == "fail_safe"
+    assert {"ego/state", "ego/route", "map/stop_lines", "map/lanes"} <= set(
+        d.decision.missing_inputs
+    )
+    assert wait_until(
+        lambda: h.last_diag() is not None and "ego/route" in h.last_diag().stale_inputs, timeout=5
+    )
+
+    # everything valid: the paper's Figure 4, yield to A3, stamps copied from the predictions
+    h.publish_map_and_route()
+    stamp = 101.0
+    d = h.until_decision(
+        stamp, lambda: h.publish_cycle(stamp), lambda d: d.decision.kind != "fail_safe"
+    )
+    assert d.decision.kind == "yield" and d.decision.yield_to == [3]
+    assert d.source_stamp == stamp and d.source_seq == 7
+    assert d.leader is not None and d.leader.track_id == 2
+    assert YieldDecision.model_validate(d.model_dump()) == d
+
+    # an ego state 3 s older than the predictions is stale: fail safe, never clear
+    d = h.until_decision(110.0, lambda: h.publish_cycle(110.0, ego_stamp=107.0))
+    assert d.decision.kind == "fail_safe" and d.decision.missing_inputs == ["ego/state"]
+    assert "ego state" in d.decision.reason
+    assert wait_until(
+        lambda: h.last_diag() is not None and h.last_diag().stale_inputs == ["ego/state"], timeout=5
+    )
+
+
+def test_malformed_and_wrong_version_inputs_are_rejected_and_silence_fails_safe(decider) -> None:
+    proc, h = decider
+    key = h.node.keys.stream(STREAMS["prediction/objects"])
+    env = msgpack.unpackb(
+        encode(h.scene.inputs().predictions, seq=1, source="decider_test"), raw=False
+    )
+    env["version"] = [2, 0]
+    wrong_version = msgpack.packb(env, use_bin_type=True)
+    wrong_schema = encode(h.scene.inputs().route, seq=1, source="decider_test")
+
+    def send_bad() -> None:
+        h.node.session.put(key, b"\x00 not an envelope")
+        h.node.session.put(key, wrong_version)
+        h.node.session.put(h.node.keys.stream(STREAMS["ego/state"]), wrong_schema)
+
+    def rejected() -> bool:
+        diag = h.last_diag()
+        if diag is None or diag.counters.get("rejected/prediction/objects", 0) < 2:
+            send_bad()
+            return False
+        reasons = " | ".join(r.reason for r in diag.rejections)
+        return (
+            diag.counters.get("rejected/prediction/objects", 0) >= 2
+            and "major version 2" in reasons
+            and "msgpack" in reasons
+            and diag.counters.get("rejected/ego/state", 0) >= 1
+        )
+
+    assert wait_until(rejected, timeout=10), h.last_diag()
+    # no valid predictions at all: the watchdog publishes FailSafe, not silence
+    assert wait_until(
+        lambda: any("no predictions for" in getattr(d.decision, "reason", "") for d in h.decisions),
+        timeout=10,
+    )
+    fs = next(d for d in h.decisions if "no predictions for" in getattr(d.decision, "reason", ""))
+    assert fs.decision.kind == "fail_safe" and fs.decision.missing_inputs == ["prediction/objects"]
+    assert wait_until(
+        lambda: "prediction/objects" in (h.last_diag().stale_inputs if h.last_diag() else []),
+        timeout=5,
+    )
+
+    # and the node still decides once valid inputs come
+    h.publish_map_and_route()
+    d = h.until_decision(
+        120.0, lambda: h.publish_cycle(120.0), lambda d: d.decision.kind != "fail_safe"
+    )
+    assert d.decision.kind == "yield" and d.decision.yield_to == [3]
