@@ -1,0 +1,390 @@
+"""``giveway up``: run a placement's routers and services as supervised processes.
+
+Every computer of the placement gets a router; its services are Zenoh clients of
+that router. Without ``--netns`` all computers share this machine's loopback (one
+free port per router); with ``--netns`` (root) each computer is a network
+namespace on a private switch, so a multi-computer deployment runs on one machine.
+Crashed services are restarted with backoff; liveliness shows which are up;
+Ctrl-C stops services, then routers, then removes the namespaces.
+"""
+
+import argparse
+import json
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from giveway.launcher import security
+from giveway.launcher.compose import compose_yaml
+from giveway.launcher.health import WATCHER
+from giveway.launcher.netns import NetnsError, VehicleNet
+from giveway.launcher.placement import (
+    DEPLOY,
+    SERVICES,
+    Placement,
+    PlacementError,
+    load_placement,
+    service_argv,
+)
+from giveway.launcher.supervisor import Backoff, Supervisor
+from giveway.runtime.log import Logger
+
+DEFAULT_PLACEMENT = DEPLOY / "placement" / "single.yaml"
+ZENOH = DEPLOY / "zenoh"
+HEALTH = "health"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--placement",
+        default=str(DEFAULT_PLACEMENT),
+        help="placement YAML (default: single computer)",
+    )
+    parser.add_argument(
+        "--netns", action="store_true", help="one network namespace per computer (needs root)"
+    )
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=0,
+        help="run this many closed-loop episodes, then stop (0: run until Ctrl-C)",
+    )
+    parser.add_argument(
+        "--scenario", default="roundabout", help="scenario of the episodes (default roundabout)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=1, help="base seed (the bridge runs episode seed*1000+k)"
+    )
+    parser.add_argument(
+        "--clock", choices=["lockstep", "realtime"], default="lockstep", help="bridge clock"
+    )
+    parser.add_argument("--json", dest="json_out", help="write the episodes' verdicts here")
+    parser.add_argument(
+        "--logdir", help="one log file per process (default: a new temporary folder)"
+    )
+    parser.add_argument(
+        "--state",
+        help="keep a JSON file with pids, endpoints and namespaces up to date (for tests)",
+    )
+    parser.add_argument(
+        "--ready-timeout", type=float, default=60.0, help="[s] for every service to come alive"
+    )
+    parser.add_argument("--episode-timeout", type=float, default=600.0, help="[s] for one episode")
+    parser.add_argument(
+        "--secure",
+        action="store_true",
+        help="mutual TLS between all processes and access control in the routers "
+        "(test certificates are made under the log folder)",
+    )
+    parser.add_argument(
+        "--print-compose",
+        action="store_true",
+        help="print the placement as a compose file and exit",
+    )
+    parser.add_argument(
+        "--computer", help="with --print-compose: only this computer (host networking)"
+    )
+    parser.add_argument(
+        "--prepare-scenario", metavar="DIR", help="build the scenario's network into DIR and exit"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    log = Logger("up")
+    try:
+        placement = load_placement(args.placement)
+    except PlacementError as exc:
+        log.error("bad_placement", error=str(exc))
+        return 2
+    if args.print_compose:
+        sys.stdout.write(compose_yaml(placement, Path(args.placement).name, args.computer))
+        return 0
+    if args.prepare_scenario:
+        from giveway.launcher.scenario import prepare
+
+        log.info(
+            "scenario_ready", net=str(prepare(args.prepare_scenario, args.scenario, args.seed))
+        )
+        return 0
+    try:
+        return Launch(placement, args, log).run()
+    except NetnsError as exc:
+        log.error("netns_failed", error=str(exc))
+        return 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Launch:
+    def __init__(self, placement: Placement, args: argparse.Namespace, log: Logger) -> None:
+        self.placement = placement
+        self.args = args
+        self.log = log
+        self.logdir = Path(args.logdir or tempfile.mkdtemp(prefix="giveway-up-"))
+        self.stop_requested = threading.Event()
+        self.alive: dict[str, bool] = {}
+        self.net: VehicleNet | None = None
+        self.endpoints: dict[str, str] = {}
+        self.pki: security.Pki | None = None
+        self.supervisor = Supervisor(Backoff(), on_event=self._on_event)
+        self._state_lock = threading.Lock()
+
+    # -- bookkeeping -----------------------------------------------------------------
+    def _on_event(self, name: str, event: str, fields: dict) -> None:
+        self.log.info(event, process=name, **fields)
+        self._write_state()
+
+    def _write_state(self) -> None:
+        if not self.args.state:
+            return
+        with self._state_lock:
+            state = {
+                "logdir": str(self.logdir),
+                "endpoints": self.endpoints,
+                "switch": self.net.switch if self.net else None,
+                "namespaces": self.net.namespaces if self.net else {},
+                "ports": self.net.ports if self.net else {},
+                "pids": {n: c.pid for n, c in self.supervisor.children.items() if c.running},
+                "restarts": {n: c.restarts for n, c in self.supervisor.children.items()},
+                "alive": dict(self.alive),
+            }
+            tmp = Path(self.args.state).with_suffix(".tmp")
+            tmp.write_text(json.dumps(state, indent=1))
+            tmp.replace(self.args.state)
+
+    def _prefix(self, computer: str) -> list[str]:
+        return self.net.exec_prefix(computer) if self.net else []
+
+    def _client_env(self, computer: str, identity: str) -> dict[str, str]:
+        config = ZENOH / "client.json5"
+        if self.pki is not None:
+            config = security.write_config(
+                security.client_config(self.pki, identity),
+                self.logdir / "zenoh" / f"client-{identity}.json5",
+            )
+        return {
+            "GIVEWAY_VEHICLE": self.placement.vehicle,
+            "GIVEWAY_ZENOH_MODE": "client",
+            "GIVEWAY_ZENOH_CONNECT": self.endpoints[computer],
+            "GIVEWAY_ZENOH_CONFIG": str(config),
+        }
+
+    def _router_config(self, computer: str) -> Path:
+        if self.pki is None:
+            return ZENOH / "router.json5"
+        routers = [f"router-{c}" for c in self.placement.computers]
+        config = security.router_config(
+            self.pki, f"router-{computer}", routers, self.placement.vehicle
+        )
+        return security.write_config(config, self.logdir / "zenoh" / f"router-{computer}.json5")
+
+    # -- lifecycle -------------------------------------------------------------------
+    def run(self) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: self.stop_requested.set())
+        self.log.info(
+            "placement",
+            file=self.args.placement,
+            netns=self.args.netns,
+            logdir=str(self.logdir),
+            computers=json.dumps(self.placement.summary()),
+        )
+        try:
+            self._bring_up()
+            if not self._wait_ready():
+                return 1
+            if self.args.episodes <= 0:
+                self.stop_requested.wait()
+                return 0
+            return self._episodes()
+        finally:
+            self._shut_down()
+
+    def _bring_up(self) -> None:
+        if self.args.netns:
+            self.net = VehicleNet(self.placement)
+            self.net.up()
+            self.endpoints = {
+                c: self.placement.router_endpoint(c) for c in self.placement.computers
+            }
+        else:
+            self.endpoints = {c: f"tcp/127.0.0.1:{_free_port()}" for c in self.placement.computers}
+        if self.args.secure:
+            (self.logdir / "zenoh").mkdir(parents=True, exist_ok=True)
+            identities = [f"router-{c}" for c in self.placement.computers]
+            identities += [*security.SERVICE_IDS, *security.OBSERVERS]
+            addresses = [c.address for c in self.placement.computers.values()] if self.net else []
+            self.pki = security.make_pki(self.logdir / "pki", identities, addresses)
+            self.endpoints = {c: "tls/" + e.split("/", 1)[1] for c, e in self.endpoints.items()}
+        # Scenario network first: the map service serves it.
+        self.values = {
+            "scenario": self.args.scenario,
+            "seed": str(self.args.seed),
+            "episode": "0",
+            "clock": self.args.clock,
+            "json": "",
+        }
+        from giveway.launcher.scenario import prepare
+
+        self.values["map_file"] = str(
+            prepare(self.logdir / "scenario", self.args.scenario, self.args.seed)
+        )
+        py = [sys.executable, "-m", "giveway.cli"]
+        for computer in self.placement.computers:
+            argv = [
+                *py,
+                "router",
+                "--listen",
+                self.endpoints[computer],
+                "--zenoh",
+                str(self._router_config(computer)),
+            ]
+            for other in self.placement.peers_of(computer):
+                argv += ["--connect", self.endpoints[other]]
+            self.supervisor.start(
+                f"router-{computer}",
+                self._prefix(computer) + argv,
+                log=self.logdir / f"router-{computer}.log",
+            )
+        for computer, comp in self.placement.computers.items():
+            for service in comp.services:
+                if SERVICES[service].episodic:
+                    continue
+                self.supervisor.start(
+                    service,
+                    self._prefix(computer) + py + service_argv(service, self.values),
+                    log=self.logdir / f"{service}.log",
+                    env=self._client_env(computer, SERVICES[service].liveliness),
+                )
+        # Health is watched from the computer that runs the episodes: what it sees is what counts.
+        watch_from = self.placement.computer_of("bridge")
+        argv = [sys.executable, "-m", "giveway.launcher.health", "--watch"]
+        self.supervisor.start(
+            HEALTH,
+            self._prefix(watch_from) + argv,
+            log=self.logdir / "health.log",
+            env=self._client_env(watch_from, WATCHER),
+        )
+        threading.Thread(target=self._follow_health, daemon=True).start()
+
+    def _follow_health(self) -> None:
+        path = self.logdir / "health.log"
+        while not path.exists():
+            time.sleep(0.05)
+        with path.open() as f:
+            while not self.stop_requested.is_set():
+                line = f.readline()
+                if not line:
+                    time.sleep(0.05)
+                    continue
+                try:
+                    change = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # the watcher's own log lines
+                if self.alive.get(change["service"]) != change["alive"]:
+                    self.alive[change["service"]] = change["alive"]
+                    self.log.info("health", service=change["service"], alive=change["alive"])
+                    self._write_state()
+
+    def _expected(self) -> list[str]:
+        return [
+            SERVICES[s].liveliness
+            for c in self.placement.computers.values()
+            for s in c.services
+            if not SERVICES[s].episodic
+        ]
+
+    def _wait_ready(self) -> bool:
+        deadline = time.monotonic() + self.args.ready_timeout
+        while time.monotonic() < deadline and not self.stop_requested.is_set():
+            if all(self.alive.get(name) for name in self._expected()):
+                self.log.info("ready", services=",".join(self._expected()))
+                return True
+            time.sleep(0.1)
+        missing = [n for n in self._expected() if not self.alive.get(n)]
+        if missing:
+            self.log.error("not_ready", missing=",".join(missing), logdir=str(self.logdir))
+            return False
+        return True
+
+    def _episodes(self) -> int:
+        bridge_on = self.placement.computer_of("bridge")
+        py = [sys.executable, "-m", "giveway.cli"]
+        results: list[dict[str, Any]] = []
+        for k in range(self.args.episodes):
+            out = self.logdir / f"episode-{k}.json"
+            values = {**self.values, "episode": str(k), "json": str(out)}
+            name = f"bridge-{k}"
+            self.supervisor.start(
+                name,
+                self._prefix(bridge_on) + py + service_argv("bridge", values),
+                log=self.logdir / f"{name}.log",
+                env=self._client_env(bridge_on, SERVICES["bridge"].liveliness),
+                oneshot=True,
+            )
+            deadline = time.monotonic() + self.args.episode_timeout
+            code = None
+            while code is None and time.monotonic() < deadline and not self.stop_requested.is_set():
+                code = self.supervisor.wait(name, timeout=0.2)
+            result = self._read_episode(k, out, code)
+            results.append(result)
+            self.log.info("episode", index=k, success=result["success"], code=code)
+            if self.stop_requested.is_set():
+                break
+        success = (
+            bool(results)
+            and all(r["success"] for r in results)
+            and len(results) == self.args.episodes
+        )
+        report = {
+            "success": success,
+            "verdict": results[-1]["verdict"] if len(results) == 1 else {"episodes": len(results)},
+            "episodes": results,
+            "computers": self.placement.summary(),
+            "placement": self.args.placement,
+            "netns": bool(self.args.netns),
+            "secure": bool(self.args.secure),
+            "restarts": {n: c.restarts for n, c in self.supervisor.children.items() if c.restarts},
+        }
+        if self.args.json_out:
+            Path(self.args.json_out).write_text(json.dumps(report, indent=2))
+        return 0 if success else 1
+
+    def _read_episode(self, k: int, out: Path, code: int | None) -> dict[str, Any]:
+        if out.is_file():
+            try:
+                data = json.loads(out.read_text())
+                return {
+                    "episode": k,
+                    "success": bool(data.get("success")),
+                    "verdict": data.get("verdict", {}),
+                    "bridge_exit": code,
+                }
+            except json.JSONDecodeError as exc:
+                problem = f"bridge wrote invalid JSON: {exc}"
+        elif code is None:
+            problem = "episode timed out or was interrupted"
+        else:
+            log = self.logdir / f"bridge-{k}.log"
+            problem = f"bridge exited with {code} without a verdict (log: {log})"
+        return {"episode": k, "success": False, "verdict": {"error": problem}, "bridge_exit": code}
+
+    def _shut_down(self) -> None:
+        self.stop_requested.set()
+        services = [
+            n for n in self.supervisor.children if not n.startswith("router-") and n != HEALTH
+        ]
+        routers = [n for n in self.supervisor.children if n.startswith("router-")]
+        self.supervisor.stop([services, [HEALTH], routers])
+        if self.net is not None:
+            self.net.down()
+        self.log.info("down", logdir=str(self.logdir))

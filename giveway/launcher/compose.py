@@ -1,0 +1,173 @@
+"""The compose file of a placement: generated, never written by hand.
+
+``deploy/compose.yaml`` is ``compose_yaml(three-computers placement)``; a test
+regenerates it and fails on any difference, so the containers run exactly the
+services, commands and Zenoh configs that ``giveway up`` runs.
+
+Without ``computer`` the whole vehicle runs on one Docker host: every router gets
+its placement address on a compose network with the placement's subnet, so the
+router mesh and every service's endpoint are the ones of the real vehicle. With
+``computer`` the file is for that one computer (host networking: the address is
+the computer's own).
+"""
+
+import ipaddress
+from typing import Any
+
+import yaml
+
+from giveway.launcher.placement import SERVICES, Placement, service_argv
+
+ZENOH_IMAGE = "eclipse/zenoh:1.10.2"  # same release as the eclipse-zenoh Python package
+IMAGE = "giveway:0.1.0"
+SCENARIO_DIR = "/var/lib/giveway/scenario"
+ZENOH_DIR = "/etc/giveway/zenoh"
+SCENARIO_JOB = "scenario"  # one-shot: builds the network the map serves and the bridge drives
+DEFAULT_SCENARIO = {"scenario": "roundabout", "seed": "1", "episode": "0", "clock": "lockstep"}
+
+
+def container_values(scenario: dict[str, str] | None = None) -> dict[str, str]:
+    values = {**DEFAULT_SCENARIO, **(scenario or {})}
+    return {
+        **values,
+        "map_file": f"{SCENARIO_DIR}/map.net.xml",
+        "json": f"{SCENARIO_DIR}/verdict.json",
+    }
+
+
+def compose_dict(placement: Placement, computer: str | None = None) -> dict[str, Any]:
+    names = [computer] if computer else list(placement.computers)
+    if computer is not None and computer not in placement.computers:
+        raise KeyError(
+            f"no computer {computer!r} in the placement; known: {sorted(placement.computers)}"
+        )
+    values = container_values()
+    host_net = computer is not None
+    services: dict[str, Any] = {}
+
+    def networking(address: str) -> dict[str, Any]:
+        if host_net:
+            return {"network_mode": "host"}
+        return {"networks": {"vehicle": {"ipv4_address": address}}}
+
+    for name in names:
+        comp = placement.computers[name]
+        router = f"router-{name}"
+        listen = f"tcp/{'0.0.0.0' if host_net else comp.address}:{placement.zenoh_port}"
+        command = ["-c", "/etc/zenoh/router.json5", "-l", listen]
+        for other in placement.peers_of(name):
+            command += ["-e", placement.router_endpoint(other)]
+        services[router] = {
+            "image": ZENOH_IMAGE,
+            "command": command,
+            "environment": {"RUST_LOG": "info"},
+            "volumes": ["./zenoh/router.json5:/etc/zenoh/router.json5:ro"],
+            "restart": "unless-stopped",
+            **networking(comp.address),
+        }
+        if any(s in ("map", "bridge") for s in comp.services) and SCENARIO_JOB not in services:
+            services[SCENARIO_JOB] = {
+                "image": IMAGE,
+                "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
+                "command": [
+                    "up",
+                    "--prepare-scenario",
+                    SCENARIO_DIR,
+                    "--scenario",
+                    values["scenario"],
+                    "--seed",
+                    values["seed"],
+                ],
+                "volumes": ["scenario:/var/lib/giveway"],
+                "restart": "no",
+                "network_mode": "none",
+            }
+        for service in comp.services:
+            spec = SERVICES[service]
+            depends: dict[str, Any] = {router: {"condition": "service_started"}}
+            if service in ("map", "bridge"):
+                depends[SCENARIO_JOB] = {"condition": "service_completed_successfully"}
+            if spec.episodic:
+                # The episode starts once every stage in this file answers.
+                for other in (s for n in names for s in placement.computers[n].services):
+                    if not SERVICES[other].episodic:
+                        depends[other] = {"condition": "service_healthy"}
+            entry: dict[str, Any] = {
+                "image": IMAGE,
+                "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
+                "command": service_argv(service, values),
+                "environment": {
+                    "GIVEWAY_VEHICLE": placement.vehicle,
+                    "GIVEWAY_ZENOH_MODE": "client",
+                    "GIVEWAY_ZENOH_CONNECT": placement.router_endpoint(name),
+                    "GIVEWAY_ZENOH_CONFIG": f"{ZENOH_DIR}/{spec.config}",
+                },
+                "volumes": [f"./zenoh:{ZENOH_DIR}:ro", "scenario:/var/lib/giveway"],
+                "depends_on": depends,
+                **networking("" if host_net else _service_address(placement, name, service)),
+            }
+            if spec.episodic:
+                entry["restart"] = "no"
+            else:
+                entry["restart"] = "unless-stopped"
+                entry["healthcheck"] = {
+                    "test": [
+                        "CMD",
+                        "python",
+                        "-m",
+                        "giveway.launcher.health",
+                        "--check",
+                        spec.liveliness,
+                    ],
+                    "interval": "5s",
+                    "timeout": "4s",
+                    "retries": 3,
+                    "start_period": "30s",
+                }
+            services[service] = entry
+    doc: dict[str, Any] = {
+        "name": f"giveway-{placement.vehicle}" + (f"-{computer}" if computer else ""),
+        "services": services,
+        "volumes": {"scenario": {}},
+    }
+    if not host_net:
+        doc["networks"] = {
+            "vehicle": {"driver": "bridge", "ipam": {"config": [{"subnet": placement.subnet}]}}
+        }
+    return doc
+
+
+def _service_address(placement: Placement, computer: str, service: str) -> str:
+    """A container address for a service on the one-host vehicle network.
+
+    Every container there needs its own address; they are handed out from the top of
+    the subnet, in placement order, so they never collide with the routers' (the
+    computers') addresses. On the real vehicle services use host networking instead.
+    """
+    taken = {c.address for c in placement.computers.values()}
+    free = (
+        str(a)
+        for a in reversed(list(ipaddress.IPv4Network(placement.subnet).hosts()))
+        if str(a) not in taken
+    )
+    for (name, svc), address in zip(
+        ((n, s) for n, c in placement.computers.items() for s in c.services), free, strict=False
+    ):
+        if (name, svc) == (computer, service):
+            return address
+    raise ValueError(f"{placement.subnet} has no free address left for {service} on {computer}")
+
+
+HEADER = (
+    "# GENERATED from deploy/placement/{placement} by\n"
+    "#   giveway up --placement deploy/placement/{placement} \\\n"
+    "#     --print-compose > deploy/compose.yaml\n"
+    "# Do not edit: tests/unit/test_deploy_compose.py fails when it and the placement differ.\n"
+)
+
+
+def compose_yaml(placement: Placement, placement_name: str, computer: str | None = None) -> str:
+    body = yaml.safe_dump(
+        compose_dict(placement, computer), sort_keys=False, default_flow_style=False, width=120
+    )
+    return HEADER.format(placement=placement_name) + body

@@ -1,0 +1,302 @@
+"""Mutual TLS between computers and Zenoh access control per service identity.
+
+Identity = the common name (CN) of a certificate signed by the vehicle's CA. A
+service's CN is its liveliness name (``yield_decider``, ``fsm``, ...); routers are
+``router-<computer>``. Routers accept only TLS links with a client certificate
+(``enable_mtls``), so a process without one cannot join. Access control runs in the
+routers with ``default_permission: deny``; publications are allowed per key and
+per CN from the stream registry's ``producer``, so only the yield decider may put
+``decision/yield`` and only the FSM ``behavior/state`` (and nobody may put a stream
+it does not produce). Everything else a pipeline needs (subscribing, querying,
+liveliness) stays open to every authenticated identity.
+
+``make_pki`` creates test certificates with the ``openssl`` command line (the
+``cryptography`` package is not a dependency).
+"""
+
+import ipaddress
+import json
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from giveway.schemas.registry import QUERIES, STREAMS
+
+# Registry producer name -> the identity (CN) that produces it.
+PRODUCERS = {
+    "map": "map",
+    "sim_bridge": "sim_bridge",
+    "prediction": "prediction",
+    "yield_decider": "yield_decider",
+    "fsm": "fsm",
+}
+SERVICE_IDS = tuple(PRODUCERS.values())
+OBSERVERS = ("up_health",)  # read-only identities (the launcher's liveliness watcher)
+
+
+@dataclass(frozen=True)
+class Identity:
+    name: str
+    cert: Path
+    key: Path
+
+
+@dataclass(frozen=True)
+class Pki:
+    ca: Path
+    identities: dict[str, Identity]
+
+    def __getitem__(self, name: str) -> Identity:
+        return self.identities[name]
+
+
+def _openssl(*args: str, cwd: Path) -> None:
+    done = subprocess.run(["openssl", *args], cwd=cwd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"openssl {' '.join(args[:2])} failed: {done.stderr.strip()}")
+
+
+def make_pki(
+    directory: str | Path, names: list[str], addresses: list[str] | None = None, days: int = 2
+) -> Pki:
+    """A CA and one certificate per name (CN = name; SANs: the name, localhost, ``addresses``)."""
+    if shutil.which("openssl") is None:
+        raise RuntimeError("the openssl command is needed to make certificates")
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    _openssl("ecparam", "-name", "prime256v1", "-genkey", "-noout", "-out", "ca.key", cwd=d)
+    _openssl(
+        "req",
+        "-x509",
+        "-new",
+        "-key",
+        "ca.key",
+        "-sha256",
+        "-days",
+        str(days),
+        "-subj",
+        "/CN=giveway-ca",
+        "-addext",
+        "basicConstraints=critical,CA:TRUE",
+        "-addext",
+        "keyUsage=critical,keyCertSign,cRLSign",
+        "-out",
+        "ca.pem",
+        cwd=d,
+    )
+    ips = ["127.0.0.1", *(addresses or [])]
+    for ip in ips:
+        ipaddress.ip_address(ip)
+    identities = {}
+    for name in names:
+        # rustls wants PKCS#8 keys and end-entity certificates with SANs (CN alone is not checked).
+        _openssl(
+            "genpkey",
+            "-algorithm",
+            "EC",
+            "-pkeyopt",
+            "ec_paramgen_curve:prime256v1",
+            "-out",
+            f"{name}.key",
+            cwd=d,
+        )
+        _openssl(
+            "req",
+            "-new",
+            "-key",
+            f"{name}.key",
+            "-subj",
+            f"/CN={name}",
+            "-out",
+            f"{name}.csr",
+            cwd=d,
+        )
+        san = ",".join([f"DNS:{name}", "DNS:localhost", *(f"IP:{ip}" for ip in ips)])
+        (d / f"{name}.ext").write_text(
+            f"subjectAltName={san}\nbasicConstraints=critical,CA:FALSE\n"
+            "keyUsage=critical,digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\n"
+        )
+        _openssl(
+            "x509",
+            "-req",
+            "-in",
+            f"{name}.csr",
+            "-CA",
+            "ca.pem",
+            "-CAkey",
+            "ca.key",
+            "-CAcreateserial",
+            "-days",
+            str(days),
+            "-sha256",
+            "-extfile",
+            f"{name}.ext",
+            "-out",
+            f"{name}.pem",
+            cwd=d,
+        )
+        identities[name] = Identity(name, d / f"{name}.pem", d / f"{name}.key")
+    return Pki(d / "ca.pem", identities)
+
+
+def tls_section(ca: Path, me: Identity | None, *, listen: bool) -> dict[str, Any]:
+    """``transport/link/tls`` of a router (``listen``) or a client; no identity: no certificate."""
+    tls: dict[str, Any] = {"root_ca_certificate": str(ca), "enable_mtls": True}
+    if me is not None:
+        tls |= {"connect_private_key": str(me.key), "connect_certificate": str(me.cert)}
+        if listen:
+            tls |= {"listen_private_key": str(me.key), "listen_certificate": str(me.cert)}
+    return tls
+
+
+def _stream_keys(path: str, vehicle: str) -> list[str]:
+    stream = STREAMS[path]
+    base = f"giveway/{vehicle}/{path}/@v{stream.major}"
+    if path == "diagnostics":
+        base = f"giveway/{vehicle}/diagnostics/*/@v{stream.major}"
+    return [base, f"{base}/**"] if not stream.latched else [base, f"{base}/**", f"{base}/@adv/**"]
+
+
+def access_control(routers: list[str], vehicle: str = "*") -> dict[str, Any]:
+    """The routers' ``access_control`` section (see the module docstring)."""
+    rules: list[dict[str, Any]] = []
+    subjects: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    anyone_known = [*SERVICE_IDS, *OBSERVERS, *routers]
+    subjects.append({"id": "authenticated", "cert_common_names": anyone_known})
+    subjects.append({"id": "routers", "cert_common_names": list(routers)})
+    # Reading, asking and declaring interest: every authenticated identity.
+    everything = [
+        "**",
+        "@/**",
+        f"giveway/{vehicle}/**/@v1",
+        f"giveway/{vehicle}/**/@v1/**",
+        f"giveway/{vehicle}/**/@v1/@adv/**",
+    ]
+    rules.append(
+        {
+            "id": "read",
+            "permission": "allow",
+            "flows": ["ingress", "egress"],
+            "messages": [
+                "declare_subscriber",
+                "declare_queryable",
+                "query",
+                "declare_liveliness_subscriber",
+                "liveliness_query",
+            ],
+            "key_exprs": everything,
+        }
+    )
+    # What arrives from another router was checked by that router: let it through.
+    rules.append(
+        {
+            "id": "transit",
+            "permission": "allow",
+            "flows": ["ingress", "egress"],
+            "messages": ["put", "delete", "reply", "liveliness_token"],
+            "key_exprs": everything,
+        }
+    )
+    policies.append({"id": "authenticated-read", "rules": ["read"], "subjects": ["authenticated"]})
+    policies.append({"id": "routers-transit", "rules": ["transit"], "subjects": ["routers"]})
+    for service in SERVICE_IDS:
+        keys = [
+            k
+            for path, s in STREAMS.items()
+            if PRODUCERS.get(s.producer) == service
+            for k in _stream_keys(path, vehicle)
+        ]
+        keys += [
+            f"giveway/{vehicle}/diagnostics/{service}/@v1",
+            f"giveway/{vehicle}/alive/{service}",
+        ]
+        if service == "map":
+            keys += [f"giveway/{vehicle}/{q}/@v1" for q in QUERIES]
+        # Egress too: a router hands a publication to its subscribers' faces; the rule
+        # is about who produced it, so the producer's ingress check is what matters.
+        rules.append(
+            {
+                "id": f"produce-{service}",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": ["put", "delete", "reply", "liveliness_token"],
+                "key_exprs": sorted(set(keys)),
+            }
+        )
+        subjects.append({"id": f"id-{service}", "cert_common_names": [service]})
+        policies.append(
+            {
+                "id": f"{service}-produces",
+                "rules": [f"produce-{service}"],
+                "subjects": [f"id-{service}"],
+            }
+        )
+    for observer in OBSERVERS:
+        rules.append(
+            {
+                "id": f"produce-{observer}",
+                "permission": "allow",
+                "flows": ["ingress"],
+                "messages": ["put", "liveliness_token"],
+                "key_exprs": [
+                    f"giveway/{vehicle}/diagnostics/{observer}/@v1",
+                    f"giveway/{vehicle}/alive/{observer}",
+                ],
+            }
+        )
+        subjects.append({"id": f"id-{observer}", "cert_common_names": [observer]})
+        policies.append(
+            {
+                "id": f"{observer}-produces",
+                "rules": [f"produce-{observer}"],
+                "subjects": [f"id-{observer}"],
+            }
+        )
+    # Delivery to subscribers: egress of anything that passed an ingress check.
+    rules.append(
+        {
+            "id": "deliver",
+            "permission": "allow",
+            "flows": ["egress"],
+            "messages": ["put", "delete", "reply", "liveliness_token"],
+            "key_exprs": everything,
+        }
+    )
+    policies.append(
+        {"id": "deliver-to-authenticated", "rules": ["deliver"], "subjects": ["authenticated"]}
+    )
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    }
+
+
+def router_config(pki: Pki, router: str, routers: list[str], vehicle: str = "*") -> dict[str, Any]:
+    return {
+        "mode": "router",
+        "scouting": {"multicast": {"enabled": False}},
+        "transport": {"link": {"tls": tls_section(pki.ca, pki[router], listen=True)}},
+        "access_control": access_control(routers, vehicle),
+    }
+
+
+def client_config(pki: Pki, identity: str | None) -> dict[str, Any]:
+    return {
+        "mode": "client",
+        "scouting": {"multicast": {"enabled": False}},
+        "transport": {
+            "link": {"tls": tls_section(pki.ca, pki[identity] if identity else None, listen=False)}
+        },
+    }
+
+
+def write_config(config: dict[str, Any], path: str | Path) -> Path:
+    path = Path(path)
+    path.write_text(json.dumps(config, indent=2))
+    return path
