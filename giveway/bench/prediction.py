@@ -1,0 +1,98 @@
+"""``giveway bench prediction``: the prediction core against the per-particle reference loop.
+
+Both run the same synthetic grid-of-roads traffic (built in code) for the same cycles. Each
+first drives the whole run once untimed, so its lane-sequence caches are as warm as in a
+long-running service that has seen these lanes before; then the same run again, 1000 s
+later (every track starts afresh), is timed cycle by cycle, its first ``--warmup`` cycles
+excepted.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from giveway.services.prediction.core import Predictor, build_graph
+from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.reference import ReferencePredictor
+from giveway.services.prediction.synthetic import GridTraffic, grid_map
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--agents", default="10,50,100,200", help="comma-separated agent counts")
+    parser.add_argument("--particles", type=int, default=50, help="particles per track")
+    parser.add_argument("--cycles", type=int, default=40, help="timed cycles per agent count")
+    parser.add_argument(
+        "--warmup", type=int, default=5, help="untimed cycles at the start of the timed run"
+    )
+    parser.add_argument(
+        "--grid", type=int, default=6, help="junctions per side of the synthetic grid map"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--json", dest="json_out", default=None, help="write the results as JSON here"
+    )
+
+
+def _time(predictor: Predictor, lists: list, warmup: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall-clock and thread CPU milliseconds per timed cycle (CPU time tells a busy machine
+    from a slow core: other processes inflate the first, hardly the second)."""
+    for ol in lists:
+        predictor.step(ol.objects, ol.stamp)
+    wall, cpu = [], []
+    for k, ol in enumerate(ol.model_copy(update={"stamp": ol.stamp + 1000.0}) for ol in lists):
+        w0, c0 = time.perf_counter(), time.thread_time()
+        predictor.step(ol.objects, ol.stamp)
+        if k >= warmup:
+            wall.append((time.perf_counter() - w0) * 1e3)
+            cpu.append((time.thread_time() - c0) * 1e3)
+    return np.array(wall), np.array(cpu)
+
+
+def run(args: argparse.Namespace) -> int:
+    lanes = grid_map(args.grid)
+    params = PredictionParams(seed=args.seed, particles=args.particles)
+    waypoints = sum(len(ln.waypoints) for ln in lanes.lanes)
+    print(
+        f"grid map {args.grid}x{args.grid}: {len(lanes.lanes)} lanes, {waypoints} waypoints; "
+        f"{args.particles} particles, {args.warmup}+{args.cycles} cycles at 10 Hz, warm caches"
+    )
+    print("ms per cycle, wall clock; cpu: p50 of the thread's CPU time; ratio: ref p50 / core p50")
+    print(
+        f"{'agents':>6} {'modes':>6} {'core p50':>9} {'core p99':>9} "
+        f"{'ref p50':>9} {'ref p99':>9} {'ratio':>6} {'core cpu':>9} {'ref cpu':>9}"
+    )
+    results: dict[str, dict] = {}
+    for n in [int(a) for a in args.agents.split(",") if a.strip()]:
+        traffic = GridTraffic(lanes, n, seed=args.seed + 1)
+        lists = [traffic.objects(0.1 * k) for k in range(args.warmup + args.cycles)]
+        core = Predictor(params, build_graph(lanes, None, params))
+        ref = ReferencePredictor(params, build_graph(lanes, None, params))
+        core_ms, core_cpu = _time(core, lists, args.warmup)
+        ref_ms, ref_cpu = _time(ref, lists, args.warmup)
+        modes = sum(
+            len(a.modes) for a in core.step(lists[-1].objects, lists[-1].stamp + 1000.1).agents
+        )
+        row = {
+            "core_ms": {
+                "p50": float(np.percentile(core_ms, 50)),
+                "p99": float(np.percentile(core_ms, 99)),
+            },
+            "reference_ms": {
+                "p50": float(np.percentile(ref_ms, 50)),
+                "p99": float(np.percentile(ref_ms, 99)),
+            },
+        }
+        row["ratio"] = row["reference_ms"]["p50"] / row["core_ms"]["p50"]
+        results[str(n)] = row
+        print(
+            f"{n:>6} {modes:>6} {row['core_ms']['p50']:>9.2f} {row['core_ms']['p99']:>9.2f} "
+            f"{row['reference_ms']['p50']:>9.2f} {row['reference_ms']['p99']:>9.2f} "
+            f"{row['ratio']:>6.1f} {np.median(core_cpu):>9.2f} {np.median(ref_cpu):>9.2f}"
+        )
+    if args.json_out:
+        Path(args.json_out).write_text(json.dumps({"agents": results}, indent=2))
+        print(f"wrote {args.json_out}")
+    return 0

@@ -1,0 +1,1 @@
+"""Prediction service: map-aware multi-modal trajectories weighted by a particle filter."""

@@ -1,0 +1,320 @@
+"""Lane graph built from MapLanes/StopLines: spatial grid association and lane-sequence hypotheses.
+
+Everything here is pure: arrays built once per map, queries vectorised across agents.
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from giveway.geometry import arc_lengths, project, wrap_angle
+from giveway.schemas.v1 import MapLanes, StopLines
+
+Array = NDArray[np.float64]
+_OFFSET = 1 << 20  # grid indices shifted positive so (ix, iy) packs into one int64
+
+
+@dataclass(frozen=True)
+class Association:
+    """Agent-to-lane candidates, one row per pair, sorted by agent then by cost."""
+
+    agent: NDArray[np.int64]
+    lane: NDArray[np.int64]
+    s: Array  # [m] along the lane from its start
+    distance: Array  # [m] agent to lane centreline
+    heading: Array  # [rad] agent yaw minus lane yaw, wrapped
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One lane sequence an agent may follow; the path starts at the first lane's start."""
+
+    kind: str  # forward / left / right / stop
+    lanes: tuple[int, ...]
+    table: Array  # (n, 5): s [m] from the first lane's start, x [m], y [m], yaw [rad] of the
+    # segment leaving the point (unwrapped, so it interpolates), target speed [m/s] there
+    stop_s: float  # [m] where a stop mode halts (inf otherwise)
+    lane_ids: tuple[str, ...]
+    key: tuple[str, tuple[int, ...]]  # identity across cycles: (kind, lanes)
+
+    @property
+    def length(self) -> float:
+        return float(self.table[-1, 0])
+
+
+class LaneGraph:
+    def __init__(
+        self,
+        lanes: MapLanes,
+        stop_lines: StopLines | None = None,
+        *,
+        cell: float = 10.0,
+        max_lat_accel: float = 2.5,
+        forward_heading: float = 0.35,
+        branch_heading_distance: float = 15.0,
+    ) -> None:
+        self.map_id = lanes.map_id
+        self.content_hash = lanes.content_hash
+        self.cell = float(cell)
+        self._alat = max_lat_accel
+        self._fwd = forward_heading
+        self._branch_d = branch_heading_distance
+        self.ids = [lane.id for lane in lanes.lanes]
+        self.index = {lid: i for i, lid in enumerate(self.ids)}
+        self.xy: list[Array] = []
+        self.s: list[Array] = []
+        for lane in lanes.lanes:
+            pts = np.asarray(lane.waypoints, dtype=float)[:, :2]
+            keep = np.concatenate(([True], np.hypot(*np.diff(pts, axis=0).T) > 1e-6))
+            pts = pts[keep]
+            if len(pts) < 2:  # a degenerate lane still needs one segment
+                pts = np.vstack((pts[:1], pts[:1] + [1e-3, 0.0]))
+            self.xy.append(pts)
+            self.s.append(arc_lengths(pts))
+        self.length = np.array([s[-1] for s in self.s])
+        self.speed_limit = np.array([lane.speed_limit for lane in lanes.lanes])
+        self.successors = [
+            tuple(self.index[s] for s in lane.successors if s in self.index) for lane in lanes.lanes
+        ]
+        self.stop_s = np.full(len(self.ids), np.inf)
+        self.stop_id: dict[int, str] = {}
+        if stop_lines is not None:
+            for line in stop_lines.stop_lines:
+                i = self.index.get(line.lane)
+                if i is None:
+                    continue
+                s = float(project(np.array([[line.pose.x, line.pose.y]]), self.xy[i]).arc_length[0])
+                if s < self.stop_s[i]:
+                    self.stop_s[i], self.stop_id[i] = s, line.id
+        self._build_segments()
+        self._build_grid()
+        self._seq_cache: dict[tuple[int, int], tuple[Hypothesis, ...]] = {}
+        self._hyp_cache: dict[tuple[str, tuple[int, ...]], Hypothesis] = {}
+        self._branch_dyaw = np.array([self._heading_change(i) for i in range(len(self.ids))])
+        # A connector entered at a split keeps the split's kind: inside a junction the turn
+        # lane still reads as the turn (lanes that split again are judged at their own split).
+        self.entry_kind = ["forward"] * len(self.ids)
+        for i in range(len(self.ids)):
+            for j, kind in self.branch_kinds(i).items():
+                if self.entry_kind[j] == "forward" and len(self.successors[j]) <= 1:
+                    self.entry_kind[j] = kind
+
+    # -- spatial index ------------------------------------------------------------
+    def _build_segments(self) -> None:
+        a = [xy[:-1] for xy in self.xy]
+        b = [xy[1:] for xy in self.xy]
+        self.seg_a = np.concatenate(a)
+        self.seg_b = np.concatenate(b)
+        self.seg_lane = np.concatenate([np.full(len(x), i) for i, x in enumerate(a)]).astype(
+            np.int64
+        )
+        self.seg_s0 = np.concatenate([s[:-1] for s in self.s])
+        d = self.seg_b - self.seg_a
+        self.seg_len = np.hypot(d[:, 0], d[:, 1])
+        self.seg_yaw = np.arctan2(d[:, 1], d[:, 0])
+
+    def _cell_key(self, x: Array, y: Array) -> NDArray[np.int64]:
+        # Clipped into the grid's index range: far-away agents land in an empty border cell.
+        ix = np.clip(np.floor(x / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
+        iy = np.clip(np.floor(y / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
+        return ix * (2 * _OFFSET) + iy
+
+    def _build_grid(self) -> None:
+        # Sample every segment at half a cell so that a segment is listed in each cell it crosses.
+        n = np.ceil(self.seg_len / (0.5 * self.cell)).astype(np.int64) + 1
+        seg = np.repeat(np.arange(len(n)), n)
+        first = np.repeat(np.cumsum(n) - n, n)
+        t = (np.arange(len(seg)) - first) / np.maximum(np.repeat(n, n) - 1, 1)
+        pts = self.seg_a[seg] + t[:, None] * (self.seg_b[seg] - self.seg_a[seg])
+        keys = self._cell_key(pts[:, 0], pts[:, 1])
+        pairs = np.unique(np.column_stack((keys, seg)), axis=0)
+        self._grid_keys, starts = np.unique(pairs[:, 0], return_index=True)
+        self._grid_start = starts
+        self._grid_end = np.append(starts[1:], len(pairs))
+        self._grid_seg = pairs[:, 1]
+
+    def associate(
+        self,
+        x: Array,
+        y: Array,
+        yaw: Array,
+        *,
+        max_distance: float,
+        max_heading: float,
+        max_candidates: int,
+    ) -> Association:
+        """Candidate lanes of every agent within ``max_distance`` [m] and ``max_heading`` [rad]."""
+        x, y, yaw = (np.asarray(v, dtype=float) for v in (x, y, yaw))
+        base = self._cell_key(x, y)
+        if max_distance <= 0.5 * self.cell:
+            # The disk fits in the 2 x 2 cells on the agent's side of its own cell.
+            fx = x / self.cell - np.floor(x / self.cell)
+            fy = y / self.cell - np.floor(y / self.cell)
+            sx = np.where(fx < 0.5, -1, 1) * 2 * _OFFSET
+            sy = np.where(fy < 0.5, -1, 1)
+            q = np.column_stack((base, base + sx, base + sy, base + sx + sy)).ravel()
+            q_agent = np.repeat(np.arange(len(x)), 4)
+        else:
+            reach = int(np.ceil(max_distance / self.cell))
+            offs = np.arange(-reach, reach + 1)
+            dx, dy = np.meshgrid(offs, offs, indexing="ij")
+            q = (base[:, None] + (dx.ravel() * 2 * _OFFSET + dy.ravel())[None, :]).ravel()
+            q_agent = np.repeat(np.arange(len(x)), dx.size)
+        pos = np.clip(np.searchsorted(self._grid_keys, q), 0, max(len(self._grid_keys) - 1, 0))
+        hit = self._grid_keys[pos] == q
+        starts = np.where(hit, self._grid_start[pos], 0)
+        counts = np.where(hit, self._grid_end[pos] - self._grid_start[pos], 0)
+        total = int(counts.sum())
+        agent = np.repeat(q_agent, counts)
+        within = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+        seg = self._grid_seg[np.repeat(starts, counts) + within]
+        a, ab = self.seg_a[seg], self.seg_b[seg] - self.seg_a[seg]
+        p = np.column_stack((x[agent], y[agent]))
+        t = np.clip(
+            np.einsum("ij,ij->i", p - a, ab) / np.maximum(self.seg_len[seg] ** 2, 1e-12), 0.0, 1.0
+        )
+        foot = a + t[:, None] * ab
+        dist = np.hypot(*(p - foot).T)
+        dyaw = wrap_angle(yaw[agent] - self.seg_yaw[seg])
+        ok = (dist <= max_distance) & (np.abs(dyaw) <= max_heading)
+        agent, seg, t, dist, dyaw = agent[ok], seg[ok], t[ok], dist[ok], dyaw[ok]
+        lane = self.seg_lane[seg]
+        cost = dist / max_distance + np.abs(dyaw) / max_heading
+        order = np.lexsort((cost, lane, agent))
+        agent, lane, seg, t, dist, dyaw, cost = (
+            v[order] for v in (agent, lane, seg, t, dist, dyaw, cost)
+        )
+        first = np.ones(len(agent), bool)
+        first[1:] = (agent[1:] != agent[:-1]) | (lane[1:] != lane[:-1])
+        agent, lane, seg, t, dist, dyaw, cost = (
+            v[first] for v in (agent, lane, seg, t, dist, dyaw, cost)
+        )
+        order = np.lexsort((cost, agent))
+        agent, lane, seg, t, dist, dyaw = (v[order] for v in (agent, lane, seg, t, dist, dyaw))
+        group_start = np.searchsorted(agent, agent, side="left")
+        rank = np.arange(len(agent)) - group_start
+        keep = rank < max_candidates
+        s = self.seg_s0[seg] + t * self.seg_len[seg]
+        return Association(agent[keep], lane[keep], s[keep], dist[keep], dyaw[keep])
+
+    # -- hypotheses ----------------------------------------------------------------
+    def _heading_change(self, lane: int) -> float:
+        """Signed heading change over the first ``branch_heading_distance`` of a lane [rad]."""
+        xy, s = self.xy[lane], self.s[lane]
+        d = min(self._branch_d, s[-1])
+        k = max(int(np.searchsorted(s, d, side="right")) - 1, 0)
+        k = min(k, len(s) - 2)
+        yaw = np.arctan2(*np.diff(xy[: k + 2], axis=0)[:, ::-1].T)
+        return float(np.sum(wrap_angle(np.diff(yaw)))) if len(yaw) > 1 else 0.0
+
+    def branch_kinds(self, lane: int) -> dict[int, str]:
+        """Kind of each successor of ``lane``: the straightest under the threshold is forward,
+        the others left or right of it by their signed heading change."""
+        succ = self.successors[lane]
+        if len(succ) <= 1:
+            return {j: "forward" for j in succ}
+        dyaw = self._branch_dyaw[list(succ)]
+        straight = int(np.argmin(np.abs(dyaw)))
+        has_forward = abs(dyaw[straight]) < self._fwd
+        ref = dyaw[straight] if has_forward else float(np.mean(dyaw))
+        kinds = {}
+        for k, j in enumerate(succ):
+            if has_forward and k == straight:
+                kinds[j] = "forward"
+            else:
+                kinds[j] = "left" if dyaw[k] > ref else "right"
+        return kinds
+
+    def hypotheses(
+        self, lane: int, reach: float, *, bucket: float, max_modes: int
+    ) -> tuple[Hypothesis, ...]:
+        """Lane sequences from ``lane``'s start reaching ``reach`` [m] (rounded up to ``bucket``),
+        breadth first, plus one stop hypothesis per stop line met; at most ``max_modes``."""
+        n_bucket = int(np.ceil(max(reach, 1.0) / bucket))
+        key = (lane, n_bucket)
+        cached = self._seq_cache.get(key)
+        if cached is not None:
+            return cached
+        need = n_bucket * bucket
+        done: list[tuple[tuple[int, ...], str]] = []
+        frontier: list[tuple[tuple[int, ...], str, float]] = [
+            ((lane,), self.entry_kind[lane], float(self.length[lane]))
+        ]
+        while frontier and len(done) + len(frontier) < max_modes * 4:
+            seq, kind, dist = frontier.pop(0)
+            succ = self.successors[seq[-1]]
+            if dist >= need or not succ or len(seq) >= 64:
+                done.append((seq, kind))
+                continue
+            kinds = self.branch_kinds(seq[-1])
+            for j in succ:
+                branch = kinds[j] if kind == "forward" else kind
+                frontier.append((seq + (j,), branch, dist + float(self.length[j])))
+        done.extend((seq, kind) for seq, kind, _ in frontier)
+        stops: dict[tuple[int, ...], None] = {}
+        for seq, _ in done:
+            for k, ln in enumerate(seq):
+                if np.isfinite(self.stop_s[ln]):
+                    stops.setdefault(seq[: k + 1])
+                    break
+        hyps = [self._make(seq, kind) for seq, kind in done[:max_modes]]
+        room = max_modes - len(hyps)
+        hyps += [self._make(seq, "stop") for seq in list(stops)[: max(room, 0)]]
+        out = tuple(hyps)
+        self._seq_cache[key] = out
+        return out
+
+    def _make(self, seq: tuple[int, ...], kind: str) -> Hypothesis:
+        hyp = self._hyp_cache.get((kind, seq))
+        if hyp is None:
+            hyp = self._hyp_cache[(kind, seq)] = self._build(seq, kind)
+        return hyp
+
+    def _build(self, seq: tuple[int, ...], kind: str) -> Hypothesis:
+        parts = [self.xy[seq[0]]]
+        for ln in seq[1:]:
+            pts = self.xy[ln]
+            parts.append(pts[1:] if np.hypot(*(pts[0] - parts[-1][-1])) < 0.05 else pts)
+        xy = np.concatenate(parts)
+        s = arc_lengths(xy)
+        limits = np.concatenate(
+            [np.full(len(p), self.speed_limit[ln]) for p, ln in zip(parts, seq, strict=True)]
+        )
+        d = np.diff(xy, axis=0)
+        seg_yaw = np.arctan2(d[:, 1], d[:, 0])
+        yaw = np.unwrap(np.append(seg_yaw, seg_yaw[-1:]))
+        turn = np.abs(wrap_angle(np.diff(seg_yaw)))
+        ds = np.maximum(0.5 * (np.diff(s)[1:] + np.diff(s)[:-1]), 0.5)
+        curvature = np.concatenate(([0.0], turn / ds, [0.0]))
+        v_curve = np.sqrt(self._alat / np.maximum(curvature, 1e-6))
+        v_target = np.minimum(limits, v_curve)
+        stop_s = np.inf
+        if kind == "stop":
+            stop_s = float(sum(self.length[ln] for ln in seq[:-1]) + self.stop_s[seq[-1]])
+            stop_s = min(stop_s, float(s[-1]))
+            v_target = np.where(s >= stop_s - 1e-6, 0.0, v_target)
+        # Interior points of straight stretches with one target speed add nothing (every
+        # consumer interpolates linearly): dropping them shrinks each cycle's work several times.
+        n = len(s)
+        bend = np.zeros(n, bool)
+        bend[1:-1] = turn > 1e-9
+        change = np.zeros(n, bool)
+        change[1:] = v_target[1:] != v_target[:-1]
+        keep = bend | change
+        keep[:-1] |= keep[1:].copy()
+        keep[1:] |= bend[:-1] | change[1:]
+        keep[0] = keep[-1] = True
+        table = np.column_stack((s, xy, yaw, v_target))[keep]
+        return Hypothesis(
+            kind,
+            seq,
+            table,
+            stop_s,
+            self.lane_ids(seq),
+            (kind, seq),
+        )
+
+    def lane_ids(self, seq: Sequence[int]) -> tuple[str, ...]:
+        return tuple(self.ids[i] for i in seq)

@@ -1,0 +1,99 @@
+"""Imperative shell: map and objects in over Zenoh, PredictedObjects out, rejections reported."""
+
+import time
+
+from giveway.runtime import Node, RuntimeConfig
+from giveway.schemas import Envelope
+from giveway.schemas.v1 import MapLanes, ObjectList, StopLines
+from giveway.services.prediction.core import Predictor, build_graph
+from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.wire import to_message
+
+SERVICE = "prediction"
+OBJECTS = "perception/objects"
+
+
+class PredictionNode:
+    def __init__(self, params: PredictionParams, runtime: RuntimeConfig | None = None) -> None:
+        self.params = params
+        self.node = Node(SERVICE, runtime)
+        self.predictor = Predictor(params)
+        self._lanes: MapLanes | None = None
+        self._stop_lines: StopLines | None = None
+        self._newest_stamp: float | None = None
+        self._last_input = time.monotonic()
+        self._stale = {"map/lanes"}
+        self.node.diagnostics.set_stale(self._stale)
+        self._pub = self.node.publisher("prediction/objects")
+        self.node.subscribe("map/lanes", self._on_lanes)
+        self.node.subscribe("map/stop_lines", self._on_stop_lines)
+        self.node.subscribe(OBJECTS, self._on_objects)
+        self.node.every(params.max_age, self._watch_silence)
+
+    def _set_stale(self, name: str, stale: bool) -> None:
+        (self._stale.add if stale else self._stale.discard)(name)
+        self.node.diagnostics.set_stale(self._stale)
+
+    def _watch_silence(self) -> None:
+        self._set_stale(OBJECTS, time.monotonic() - self._last_input > self.params.max_age)
+
+    def _rebuild(self) -> None:
+        lanes, stops = self._lanes, self._stop_lines
+        if lanes is None:
+            return
+        if stops is not None and (stops.map_id, stops.content_hash) != (
+            lanes.map_id,
+            lanes.content_hash,
+        ):
+            self.node.diagnostics.warn(
+                f"stop lines of {stops.map_id}/{stops.content_hash} do not match lanes of "
+                f"{lanes.map_id}/{lanes.content_hash}: predicting without stop lines"
+            )
+            stops = None
+        self.predictor.set_map(build_graph(lanes, stops, self.params))
+        self.node.diagnostics.count("map_loaded")
+        self._set_stale("map/lanes", False)
+        self.node.log.info(
+            "map_loaded",
+            map_id=lanes.map_id,
+            lanes=len(lanes.lanes),
+            stop_lines=0 if stops is None else len(stops.stop_lines),
+        )
+
+    def _on_lanes(self, msg: MapLanes, _env: Envelope) -> None:
+        self._lanes = msg
+        self._rebuild()
+
+    def _on_stop_lines(self, msg: StopLines, _env: Envelope) -> None:
+        self._stop_lines = msg
+        self._rebuild()
+
+    def _on_objects(self, msg: ObjectList, env: Envelope) -> None:
+        self._last_input = time.monotonic()
+        newest = self._newest_stamp
+        if newest is not None and msg.stamp < newest - self.params.max_age:
+            self.node.reject(
+                OBJECTS,
+                f"stale: stamp {msg.stamp:.3f} is {newest - msg.stamp:.3f} s older than "
+                f"the newest {newest:.3f} (limit {self.params.max_age} s)",
+            )
+            return
+        if newest is not None and msg.stamp <= newest:
+            self.node.reject(
+                OBJECTS, f"out of order: stamp {msg.stamp:.3f} is not after {newest:.3f}"
+            )
+            return
+        self._newest_stamp = msg.stamp
+        self._set_stale(OBJECTS, False)
+        result = self.predictor.step(msg.objects, msg.stamp)
+        for _, reason in result.rejected:
+            self.node.reject(OBJECTS, f"agent rejected: {reason}")
+        if self.predictor.graph is None:
+            self.node.diagnostics.count("cycles_without_map")
+        self._pub.put(
+            to_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq), stamp=msg.stamp
+        )
+        self.node.diagnostics.count("cycles")
+
+    def run(self) -> None:
+        self.node.run()

@@ -1,0 +1,82 @@
+"""Parameters of the prediction service (defaults in prediction.yaml next to this file)."""
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from giveway.schemas.v1.common import MAX_MODES, MAX_TRAJECTORY_POINTS
+
+DEFAULT_PARAMS = Path(__file__).with_name("prediction.yaml")
+
+
+class PredictionParams(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    seed: int = Field(0, ge=0, description="seed of the particle filter's random generator [-]")
+    particles: int = Field(50, ge=2, le=10_000, description="particles per track [-]")
+    horizon: float = Field(6.0, gt=0.0, le=60.0, description="prediction time horizon [s]")
+    time_step: float = Field(0.1, gt=0.0, le=5.0, description="spacing of trajectory points [s]")
+    min_distance: float = Field(
+        30.0, ge=0.0, description="lane sequences reach at least this far ahead [m]"
+    )
+    max_modes: int = Field(MAX_MODES, ge=1, le=MAX_MODES, description="modes per agent at most [-]")
+    assoc_distance: float = Field(
+        2.5, gt=0.0, description="agent-to-lane distance for association [m]"
+    )
+    assoc_heading: float = Field(
+        0.8, gt=0.0, le=3.15, description="agent-to-lane heading difference [rad]"
+    )
+    max_candidate_lanes: int = Field(
+        4, ge=1, le=16, description="lanes one agent is associated to at most [-]"
+    )
+    grid_cell: float = Field(5.0, gt=0.0, description="cell size of the lane spatial grid [m]")
+    distance_bucket: float = Field(
+        10.0, gt=0.0, description="granularity of cached lane-sequence lengths [m]"
+    )
+    forward_heading: float = Field(
+        0.35, gt=0.0, description="|heading change| of a branch still called forward [rad]"
+    )
+    branch_heading_distance: float = Field(
+        15.0, gt=0.0, description="distance into a branch to measure its heading change [m]"
+    )
+    sigma_pose: float = Field(
+        0.8, gt=0.0, description="pose consistency: lateral distance scale [m]"
+    )
+    sigma_heading: float = Field(0.2, gt=0.0, description="heading consistency scale [rad]")
+    sigma_speed: float = Field(0.8, gt=0.0, description="speed consistency scale [m/s]")
+    sigma_accel: float = Field(1.5, gt=0.0, description="acceleration consistency scale [m/s^2]")
+    speed_noise: float = Field(
+        0.3, ge=0.0, description="process noise on particle speed per cycle [m/s]"
+    )
+    accel_noise: float = Field(
+        0.3, ge=0.0, description="process noise on particle acceleration [m/s^2]"
+    )
+    relax_time: float = Field(
+        1.0, gt=0.0, description="time a particle takes to reach its hypothesis' speed [s]"
+    )
+    max_accel: float = Field(3.0, gt=0.0, description="particle acceleration limit [m/s^2]")
+    max_decel: float = Field(
+        6.0, gt=0.0, description="particle and stop-mode deceleration limit [m/s^2]"
+    )
+    comfort_decel: float = Field(
+        2.0, gt=0.0, description="deceleration drivers use towards curves and lines [m/s^2]"
+    )
+    max_lat_accel: float = Field(
+        2.5, gt=0.0, description="lateral acceleration that sets curve speeds [m/s^2]"
+    )
+    rejuvenation: float = Field(
+        0.1, ge=0.0, le=1.0, description="share of particles re-drawn uniformly per cycle [-]"
+    )
+    track_timeout: float = Field(
+        2.0, gt=0.0, description="a track unseen this long is forgotten [s]"
+    )
+    max_yaw_rate: float = Field(
+        0.8, gt=0.0, description="yaw rate limit of constant-turn-rate modes [rad/s]"
+    )
+    max_age: float = Field(
+        1.0, gt=0.0, description="ObjectList older than the newest seen by this is stale [s]"
+    )
+
+    @property
+    def points(self) -> int:
+        return min(int(round(self.horizon / self.time_step)) + 1, MAX_TRAJECTORY_POINTS)

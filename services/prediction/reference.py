@@ -1,0 +1,110 @@
+"""The reference implementation: the core's particle filter and trajectory steps written as
+straightforward per-particle / per-point Python loops, with filterpy's own systematic resampling.
+
+It shares association and hypotheses with the core (they are not per particle) and consumes
+the very same random draws, so both produce the same output up to float rounding; the
+benchmark times the two against each other and a unit test checks they agree.
+"""
+
+import bisect
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+from filterpy.monte_carlo import resampling
+
+from giveway.services.prediction.core import (
+    Draws,
+    FilterInput,
+    FilterOutput,
+    PathBatch,
+    Predictor,
+)
+
+
+@contextmanager
+def _offset(u: float) -> Iterator[None]:
+    """filterpy draws its offset from the global np.random; hand it the seeded one instead."""
+    original = resampling.random
+    resampling.random = lambda: u
+    try:
+        yield
+    finally:
+        resampling.random = original
+
+
+class ReferencePredictor(Predictor):
+    def filter(self, f: FilterInput, d: Draws) -> FilterOutput:
+        p = self.params
+        L, P = f.hyp.shape
+        H = f.lik.shape[1]
+        probs = np.zeros((L, H))
+        v_mode = np.zeros((L, H))
+        hyp_out = np.zeros((L, P), np.int64)
+        v_out = np.zeros((L, P))
+        a_out = np.zeros((L, P))
+        for r in range(L):
+            n = int(f.n_hyp[r])
+            hs, vs, accs, ws = [], [], [], []
+            for i in range(P):
+                h = int(f.hyp[r, i])
+                if d.rejuvenate[r, i] < p.rejuvenation:
+                    h = min(int(d.hyp[r, i] * n), n - 1)
+                a = (f.v_exp[r, h] - f.pv[r, i]) / p.relax_time
+                a = min(max(a, -p.max_decel), p.max_accel) + p.accel_noise * d.accel[r, i]
+                v = max(f.pv[r, i] + a * f.dt[r] + p.speed_noise * d.speed[r, i], 0.0)
+                w = f.lik[r, h] * math.exp(-0.5 * ((v - f.v_obs[r]) / p.sigma_speed) ** 2)
+                if f.has_a[r]:
+                    w *= math.exp(-0.5 * ((a - f.a_obs[r]) / p.sigma_accel) ** 2)
+                hs.append(h)
+                vs.append(v)
+                accs.append(a)
+                ws.append(w)
+            total = sum(ws)
+            ws = [w / total for w in ws] if total > 0.0 else [1.0 / P] * P
+            vsum = [0.0] * H
+            for h, v, w in zip(hs, vs, ws, strict=True):
+                probs[r, h] += w
+                vsum[h] += w * v
+            for h in range(H):
+                v_mode[r, h] = vsum[h] / probs[r, h] if probs[r, h] > 0.0 else 0.0
+            with _offset(float(d.resample[r])):
+                idx = resampling.systematic_resample(ws)
+            for i, j in enumerate(idx):
+                hyp_out[r, i], v_out[r, i], a_out[r, i] = hs[j], vs[j], accs[j]
+        return FilterOutput(probs, v_mode, hyp_out, v_out, a_out)
+
+    def trajectories(self, batch: PathBatch, v: np.ndarray) -> np.ndarray:
+        p = self.params
+        out = np.empty((len(batch.hyps), len(self.t), 5))
+        for m, h in enumerate(batch.hyps):
+            s_col, x_col, y_col, yaw_col = (h.table[:, c].tolist() for c in range(4))
+            n, length, s0 = len(s_col), s_col[-1], float(batch.s0[m])
+            v0 = max(float(v[m]), 0.0)
+            dist = float(batch.stop_s[m]) - s0
+            if not math.isfinite(dist):
+                decel = 0.0
+            elif dist <= 0.5:
+                decel = p.max_decel
+            else:
+                decel = min(v0 * v0 / (2.0 * dist), p.max_decel)
+            t_stop = v0 / decel if decel > 0.0 else math.inf
+            for j, t in enumerate(self.t.tolist()):
+                tt = min(t, t_stop)
+                s = s0 + v0 * tt - 0.5 * decel * tt * tt
+                vel = 0.0 if t >= t_stop else max(v0 - decel * t, 0.0)
+                if s >= length:
+                    vel = 0.0
+                s = min(max(s, 0.0), length)
+                k = min(max(bisect.bisect_right(s_col, s) - 1, 0), n - 2)
+                frac = (s - s_col[k]) / (s_col[k + 1] - s_col[k])
+                yaw = yaw_col[k] + frac * (yaw_col[k + 1] - yaw_col[k])
+                out[m, j] = (
+                    t,
+                    x_col[k] + frac * (x_col[k + 1] - x_col[k]),
+                    y_col[k] + frac * (y_col[k + 1] - y_col[k]),
+                    (yaw + math.pi) % (2.0 * math.pi) - math.pi,
+                    vel,
+                )
+        return out

@@ -1,0 +1,159 @@
+"""The prediction service as a real process over real Zenoh: answers, rejects bad input."""
+
+import math
+import threading
+
+import msgpack
+import pytest
+from conftest import wait_until
+
+from giveway.runtime import Node, RuntimeConfig
+from giveway.schemas import STREAMS, encode
+from giveway.schemas.v1 import ObjectList, PredictedObjects, TrackedObject
+from giveway.schemas.v1.common import MAX_AGENTS
+from giveway.services.prediction.synthetic import stop_lines_at, t_junction
+
+
+class Harness:
+    def __init__(self, router: str) -> None:
+        self.node = Node("contract_feeder", RuntimeConfig(connect=[router]))
+        self.replies: list[PredictedObjects] = []
+        self.diags: list = []
+        self.lock = threading.Lock()
+        self.objects = self.node.publisher("perception/objects")
+        self.node.subscribe("prediction/objects", self._on_reply)
+        self.node.subscribe_diagnostics(self._on_diag)
+        self.key = self.node.keys.stream(STREAMS["perception/objects"])
+
+    def _on_reply(self, msg, env) -> None:
+        with self.lock:
+            self.replies.append(msg)
+
+    def _on_diag(self, msg, env) -> None:
+        if msg.service == "prediction":
+            with self.lock:
+                self.diags.append(msg)
+
+    def reply_to(self, stamp: float, timeout: float = 15.0) -> PredictedObjects:
+        """Publish ObjectLists at increasing stamps from ``stamp`` until one is answered."""
+        sent: list[float] = []
+
+        def answered() -> bool:
+            with self.lock:
+                if any(r.source_stamp in sent for r in self.replies):
+                    return True
+            sent.append(stamp + 0.01 * len(sent))
+            self.objects.put(objects_at(sent[-1]))
+            return False
+
+        assert wait_until(answered, timeout=timeout, interval=0.2), "prediction never answered"
+        with self.lock:
+            return next(r for r in self.replies if r.source_stamp in sent)
+
+    def latest_diag(self):
+        with self.lock:
+            return self.diags[-1] if self.diags else None
+
+
+def objects_at(stamp: float, x: float = -60.0) -> ObjectList:
+    return ObjectList(
+        stamp=stamp,
+        objects=[
+            TrackedObject(track_id=1, x=x, y=0.0, yaw=0.0, v=10.0, width=1.8, length=4.5),
+            TrackedObject(track_id=2, x=40.0, y=40.0, yaw=1.0, v=3.0, width=1.8, length=4.5),
+        ],
+    )
+
+
+@pytest.fixture
+def harness(router, processes):
+    proc = processes.giveway("prediction", "serve", "--connect", router, name="prediction")
+    h = Harness(router)
+    yield h, proc
+    h.node.close()
+
+
+def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
+    h, proc = harness
+    # No map yet: constant velocity for everyone, and map/lanes reported stale.
+    first = h.reply_to(10.0)
+    assert PredictedObjects.model_validate(first.model_dump()) == first
+    assert all(m.kind == "constant_velocity" for o in first.objects for m in o.modes)
+    assert first.stamp == first.source_stamp and first.source_seq > 0
+    assert [o.object.track_id for o in first.objects] == [1, 2]
+    assert wait_until(
+        lambda: h.latest_diag() is not None and "map/lanes" in h.latest_diag().stale_inputs
+    )
+
+    lanes = t_junction()
+    lanes_pub = h.node.publisher("map/lanes")
+    stops_pub = h.node.publisher("map/stop_lines")
+    lanes_pub.put(lanes)
+    stops_pub.put(stop_lines_at(lanes, ["A"]))
+
+    def lane_modes() -> bool:
+        reply = h.reply_to(20.0 + len(h.replies))
+        return any(m.kind != "constant_velocity" for m in reply.objects[0].modes)
+
+    assert wait_until(lane_modes, timeout=20.0, interval=0.2)
+    reply = h.replies[-1]
+    car = reply.objects[0]
+    assert {m.kind for m in car.modes} >= {"forward", "right"}
+    assert abs(sum(m.probability for m in car.modes) - 1.0) <= 1e-3
+    assert [m.kind for m in reply.objects[1].modes] == ["constant_velocity"]
+    assert wait_until(lambda: "map/lanes" not in h.latest_diag().stale_inputs)
+
+    # Bad input of every kind.
+    stamp = reply.source_stamp
+    h.node.session.put(h.key, b"\x00garbage\xff")
+    body = msgpack.unpackb(encode(objects_at(stamp + 1.0), seq=2**40, source="evil"), raw=False)
+    body["version"] = [9, 0]
+    h.node.session.put(h.key, msgpack.packb(body, use_bin_type=True))
+    nan = ObjectList.model_construct(
+        stamp=stamp + 1.0,
+        objects=[
+            TrackedObject.model_construct(
+                track_id=1,
+                x=math.nan,
+                y=0.0,
+                z=0.0,
+                yaw=0.0,
+                v=1.0,
+                width=1.8,
+                length=4.5,
+                height=1.5,
+                object_class="car",
+            )
+        ],
+    )
+    h.node.session.put(h.key, encode(nan, seq=2**40 + 1, source="evil"))
+    crowd = ObjectList.model_construct(
+        stamp=stamp + 1.0,
+        objects=[
+            TrackedObject(track_id=i, x=float(i), y=0.0, yaw=0.0, v=1.0, width=1.8, length=4.5)
+            for i in range(10 * MAX_AGENTS)
+        ],
+    )
+    h.node.session.put(h.key, encode(crowd, seq=2**40 + 2, source="evil"))
+    h.objects.put(objects_at(stamp - 5.0))  # stale
+    h.objects.put(objects_at(stamp - 0.005))  # out of order
+
+    def rejected() -> bool:
+        d = h.latest_diag()
+        return d is not None and d.counters.get("rejected/perception/objects", 0) >= 6
+
+    assert wait_until(rejected, timeout=15.0), h.latest_diag()
+    reasons = " | ".join(r.reason for r in h.latest_diag().rejections)
+    for needle in (
+        "msgpack",
+        "major version 9",
+        "stale",
+        "out of order",
+        "finite",
+        str(MAX_AGENTS),
+    ):
+        assert needle.lower() in reasons.lower(), (needle, reasons)
+
+    # Still answering, still alive.
+    after = h.reply_to(stamp + 2.0)
+    assert after.objects[0].modes and proc.poll() is None

@@ -1,0 +1,38 @@
+"""The vectorised core and the per-particle reference loop give the same output."""
+
+import numpy as np
+
+from giveway.services.prediction.core import Predictor, build_graph
+from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.reference import ReferencePredictor
+from giveway.services.prediction.synthetic import GridTraffic, grid_map, stop_lines_at
+
+
+def test_core_matches_reference_loop():
+    lanes = grid_map(4, spacing=80.0)
+    stops = stop_lines_at(lanes, [ln.id for ln in lanes.lanes if not ln.is_junction][::3])
+    params = PredictionParams(seed=3, particles=20)
+    core = Predictor(params, build_graph(lanes, stops, params))
+    ref = ReferencePredictor(params, build_graph(lanes, stops, params))
+    traffic = GridTraffic(lanes, 25, seed=4)
+    compared = 0
+    for k in range(25):
+        objects = traffic.objects(0.1 * k).objects
+        a, b = core.step(objects, 0.1 * k), ref.step(objects, 0.1 * k)
+        assert a.rejected == b.rejected
+        for x, y in zip(a.agents, b.agents, strict=True):
+            assert x.track_id == y.track_id and x.lane_ids == y.lane_ids
+            assert [(m.kind, m.lane_ids) for m in x.modes] == [
+                (m.kind, m.lane_ids) for m in y.modes
+            ]
+            np.testing.assert_allclose(
+                [m.probability for m in x.modes], [m.probability for m in y.modes], atol=1e-9
+            )
+            for m, n in zip(x.modes, y.modes, strict=True):
+                diff = m.trajectory - n.trajectory
+                diff[..., 3] = (diff[..., 3] + np.pi) % (2 * np.pi) - np.pi
+                assert np.abs(diff).max() < 1e-6
+                compared += 1
+    assert compared > 200
+    assert any(m.kind == "stop" for ag in a.agents for m in ag.modes)
+    assert any(len(ag.modes) > 1 for ag in a.agents)
