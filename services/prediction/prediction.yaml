@@ -2,7 +2,7 @@
 seed: 0                        # [-] particle filter random generator
 particles: 50                  # [-] per track (OpenPlanner uses 50)
 horizon: 6.0                   # [s] time horizon of each trajectory
-time_step: 0.1                 # [s] trajectory point spacing (61 points <= 200)
+time_step: 0.25                # [s] trajectory point spacing (25 points <= 200; keeps PredictedObjects small)
 min_distance: 30.0             # [m] lane sequences reach at least this far
 max_modes: 16                  # [-] schema limit MAX_MODES
 assoc_distance: 2.5            # [m] about half a lane width plus tracking noise
