@@ -41,6 +41,11 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in COMMANDS:
+        # A command that parses its own arguments (e.g. `bench`, which picks a benchmark first).
+        mod = importlib.import_module(COMMANDS[argv[0]][0])
+        if hasattr(mod, "main_argv"):
+            return int(mod.main_argv(argv[1:]) or 0)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):

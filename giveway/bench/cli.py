@@ -1,8 +1,7 @@
-"""``giveway bench [WHAT]``: ``prediction``, ``decider`` or (default) ``e2e``."""
+"""``giveway bench [WHAT] [options]``: ``e2e`` (default), ``prediction`` or ``decider``."""
 
 import argparse
 import importlib
-import sys
 
 BENCHES = {
     "e2e": ("giveway.bench.e2e", "end-to-end latency over real Zenoh, its floor, compute per stage, RSS"),
@@ -12,21 +11,23 @@ BENCHES = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="bench", metavar="WHAT")
-    argv = sys.argv[sys.argv.index("bench") + 1 :] if "bench" in sys.argv else []
-    wanted = next((a for a in argv if not a.startswith("-")), "e2e")
-    for name, (module, help_text) in BENCHES.items():
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        if name == wanted:
-            mod = importlib.import_module(module)
-            mod.add_arguments(p)
-            p.set_defaults(_bench_run=mod.run)
-    if wanted == "e2e" and (not argv or argv[0].startswith("-")):
-        # `giveway bench --agents ...` is the e2e benchmark
-        mod = importlib.import_module(BENCHES["e2e"][0])
-        mod.add_arguments(parser)
-        parser.set_defaults(_bench_run=mod.run)
+    # Only for `giveway --help`; `main_argv` parses the real arguments.
+    parser.add_argument("what", nargs="?", choices=sorted(BENCHES), default="e2e")
 
 
 def run(args: argparse.Namespace) -> int:
-    return int(args._bench_run(args) or 0)
+    return main_argv([args.what])
+
+
+def main_argv(argv: list[str]) -> int:
+    rest = list(argv)
+    what = rest.pop(0) if rest and rest[0] in BENCHES else "e2e"
+    module, help_text = BENCHES[what]
+    mod = importlib.import_module(module)
+    parser = argparse.ArgumentParser(
+        prog=f"giveway bench {what}",
+        description=f"{help_text}. Other benchmarks: "
+        + ", ".join(f"`giveway bench {k}`" for k in BENCHES if k != what),
+    )
+    mod.add_arguments(parser)
+    return int(mod.run(parser.parse_args(rest)) or 0)
