@@ -124,13 +124,15 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
                 arrived_at.setdefault(state.source_seq, arrived)
 
     def size_of(path):
-        def record(message, env) -> None:
-            sizes.setdefault(path, len(encode(message, seq=env.seq, source=env.source)))
+        # Raw bytes only: decoding megabytes of predictions here would slow the very
+        # process that times the answers.
+        def record(sample) -> None:
+            sizes[path] = max(sizes.get(path, 0), len(sample.payload))
         return record
 
     node.subscribe("behavior/state", on_state, ordered=False)
-    node.subscribe("prediction/objects", size_of("prediction/objects"))
-    node.subscribe("decision/yield", size_of("decision/yield"))
+    raw_subs = [node.session.declare_subscriber(node.keys.stream(p), size_of(p))
+                for p in ("prediction/objects", "decision/yield")]
     try:
         pubs["map/lanes"].put(lanes)
         pubs["map/stop_lines"].put(stop_lines)
@@ -155,6 +157,8 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
             next_at += period
             time.sleep(max(0.0, next_at - time.perf_counter()))
         time.sleep(1.0)
+        for sub in raw_subs:
+            sub.undeclare()
         sizes.setdefault("behavior/state", 200)
         with lock:
             latencies = [(arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in arrived_at]

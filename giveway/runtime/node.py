@@ -68,6 +68,29 @@ class Publisher:
         self._pub.undeclare()
 
 
+class _Mailbox:
+    """One slot: a newer message replaces one not yet taken (``on_skip`` counts it)."""
+
+    def __init__(self, on_skip: Callable[[], None]) -> None:
+        self._cond = threading.Condition()
+        self._item: Envelope | None = None
+        self._on_skip = on_skip
+
+    def put(self, item: Envelope) -> None:
+        with self._cond:
+            if self._item is not None:
+                self._on_skip()
+            self._item = item
+            self._cond.notify()
+
+    def take(self, timeout: float) -> Envelope | None:
+        with self._cond:
+            if self._item is None:
+                self._cond.wait(timeout)
+            item, self._item = self._item, None
+            return item
+
+
 class Node:
     def __init__(self, service: str, runtime: RuntimeConfig | None = None, *, log: Logger | None = None) -> None:
         self.service = service
@@ -75,6 +98,7 @@ class Node:
         self.keys = KeySpace(self.runtime.vehicle)
         self.log = log or Logger(service)
         self.lock = threading.RLock()
+        self._seq_lock = threading.Lock()
         self.diagnostics = DiagnosticsBook(service)
         self._stop = threading.Event()
         self._entities: list[Any] = []
@@ -92,23 +116,67 @@ class Node:
         self._entities.append(pub)
         return pub
 
-    def subscribe(self, path: str, handler: Handler, *, ordered: bool = True) -> None:
+    def subscribe(
+        self,
+        path: str,
+        handler: Handler,
+        *,
+        ordered: bool = True,
+        latest_only: bool = False,
+        admit: Callable[[Any, Envelope], str | None] | None = None,
+    ) -> None:
         """Decode every sample of ``path``; call ``handler(message, envelope)`` for valid ones.
 
         Invalid samples are rejected with the decoder's reason on Diagnostics. With
         ``ordered``, a sample whose seq is not above the last one from the same
-        source is rejected as a duplicate or out of order.
+        source is rejected as a duplicate or out of order. With ``latest_only``,
+        samples are decoded and handled on a worker thread that always takes the
+        newest one: when the handler is slower than the stream, the samples it
+        could not reach in time are skipped and counted (``skipped/<path>``)
+        instead of queueing up and making every later answer older. ``admit``
+        checks each decoded sample in arrival order before that (e.g. stamp
+        order) and returns a rejection reason or None.
         """
         stream = STREAMS[path]
-        self._subscribe_key(self.keys.stream(stream), stream, handler, ordered=ordered)
+        self._subscribe_key(
+            self.keys.stream(stream), stream, handler, ordered=ordered, latest_only=latest_only, admit=admit
+        )
 
     def subscribe_diagnostics(self, handler: Handler) -> None:
         self._subscribe_key(self.keys.all_diagnostics(), STREAMS["diagnostics"], handler, ordered=False)
 
-    def _subscribe_key(self, key: str, stream: Stream, handler: Handler, *, ordered: bool) -> None:
+    def _subscribe_key(
+        self,
+        key: str,
+        stream: Stream,
+        handler: Handler,
+        *,
+        ordered: bool,
+        latest_only: bool = False,
+        admit: Callable[[Any, Envelope], str | None] | None = None,
+    ) -> None:
         last_seq: dict[str, int] = {}
 
+        def handle(env: Envelope) -> None:
+            with self.lock:
+                if self._stop.is_set():  # close() may have undeclared the publishers meanwhile
+                    return
+                try:
+                    handler(env.message, env)
+                except Exception as exc:  # a bug in one handler must not take the node down
+                    self.reject(stream.path, f"handler failed: {type(exc).__name__}: {exc}")
+                    self.log.error("handler_failed", stream=stream.path, trace=traceback.format_exc(limit=5))
+
+        if latest_only:
+            mailbox = _Mailbox(lambda: self.diagnostics.count(f"skipped/{stream.path}"))
+            self._start_worker(f"{self.service}-{stream.path}", mailbox, handle)
+            deliver: Callable[[Envelope], None] = mailbox.put
+        else:
+            deliver = handle
+
         def on_sample(sample: zenoh.Sample) -> None:
+            # Every sample is decoded and checked here, so each invalid one is
+            # rejected with its reason even when a newer one supersedes it.
             if self._stop.is_set():
                 return
             self.diagnostics.count(f"received/{stream.path}")
@@ -117,17 +185,17 @@ class Node:
             except SchemaError as exc:
                 self.reject(stream.path, str(exc))
                 return
-            with self.lock:
+            with self._seq_lock:
                 previous = last_seq.get(env.source)
                 if ordered and previous is not None and env.seq <= previous:
                     self.reject(stream.path, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)")
                     return
                 last_seq[env.source] = env.seq
-                try:
-                    handler(env.message, env)
-                except Exception as exc:  # a bug in one handler must not take the node down
-                    self.reject(stream.path, f"handler failed: {type(exc).__name__}: {exc}")
-                    self.log.error("handler_failed", stream=stream.path, trace=traceback.format_exc(limit=5))
+                problem = admit(env.message, env) if admit is not None else None
+            if problem is not None:
+                self.reject(stream.path, problem)
+                return
+            deliver(env)
 
         if stream.latched:
             sub = zext.declare_advanced_subscriber(
@@ -140,6 +208,17 @@ class Node:
         else:
             sub = self.session.declare_subscriber(key, on_sample)
         self._entities.append(sub)
+
+    def _start_worker(self, name: str, mailbox: "_Mailbox", handle: Callable[[Envelope], None]) -> None:
+        def loop() -> None:
+            while not self._stop.is_set():
+                env = mailbox.take(timeout=0.2)
+                if env is not None:
+                    handle(env)
+
+        thread = threading.Thread(target=loop, name=name, daemon=True)
+        thread.start()
+        self._threads.append(thread)
 
     def reject(self, stream: str, reason: str) -> None:
         self.diagnostics.reject(stream, reason, time.time())

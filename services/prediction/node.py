@@ -27,7 +27,9 @@ class PredictionNode:
         self._pub = self.node.publisher("prediction/objects")
         self.node.subscribe("map/lanes", self._on_lanes)
         self.node.subscribe("map/stop_lines", self._on_stop_lines)
-        self.node.subscribe(OBJECTS, self._on_objects)
+        # Stamps are checked in arrival order; the prediction itself always takes the
+        # newest admitted ObjectList, so a slow cycle never makes later answers older.
+        self.node.subscribe(OBJECTS, self._on_objects, latest_only=True, admit=self._admit_objects)
         self.node.every(params.max_age, self._watch_silence)
 
     def _set_stale(self, name: str, stale: bool) -> None:
@@ -68,22 +70,20 @@ class PredictionNode:
         self._stop_lines = msg
         self._rebuild()
 
-    def _on_objects(self, msg: ObjectList, env: Envelope) -> None:
+    def _admit_objects(self, msg: ObjectList, _env: Envelope) -> str | None:
         self._last_input = time.monotonic()
         newest = self._newest_stamp
         if newest is not None and msg.stamp < newest - self.params.max_age:
-            self.node.reject(
-                OBJECTS,
+            return (
                 f"stale: stamp {msg.stamp:.3f} is {newest - msg.stamp:.3f} s older than "
-                f"the newest {newest:.3f} (limit {self.params.max_age} s)",
+                f"the newest {newest:.3f} (limit {self.params.max_age} s)"
             )
-            return
         if newest is not None and msg.stamp <= newest:
-            self.node.reject(
-                OBJECTS, f"out of order: stamp {msg.stamp:.3f} is not after {newest:.3f}"
-            )
-            return
+            return f"out of order: stamp {msg.stamp:.3f} is not after {newest:.3f}"
         self._newest_stamp = msg.stamp
+        return None
+
+    def _on_objects(self, msg: ObjectList, env: Envelope) -> None:
         self._set_stale(OBJECTS, False)
         result = self.predictor.step(msg.objects, msg.stamp)
         for _, reason in result.rejected:

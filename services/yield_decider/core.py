@@ -3,10 +3,12 @@
 ``decide(inputs, state, params, now) -> (YieldDecision, DeciderState)`` is pure: no Zenoh,
 no clock. Filter 1 (route followers, paper eq. 1-2) runs for all agents at once; filter 2
 (behavioural intersects) and the collision check (eq. 4-5) run over the flat array of
-every densified point of every mode against every route waypoint of the window.
+every densified point of every mode against the route waypoints of the window, which are
+grouped in blocks so that only the pairs of a point and a nearby block are ever computed.
 """
 
 import itertools
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,11 +37,11 @@ def decide(
     return decide_with(route_followers, check_paths, inputs, state, params, now)
 
 
-def _sq_dist(p: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Squared distances between every point of ``p`` (P, 2) and of ``w`` (N, 2)."""
-    dx = np.subtract.outer(p[:, 0], w[:, 0])
+def _sq_dist(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Squared distances between every point ``x, y`` (P,) and every point of ``w`` (N, 2)."""
+    dx = np.subtract.outer(x, w[:, 0])
     dx *= dx
-    dy = np.subtract.outer(p[:, 1], w[:, 1])
+    dy = np.subtract.outer(y, w[:, 1])
     dy *= dy
     dx += dy
     return dx
@@ -58,7 +60,7 @@ def route_followers(
     )
     xy, th = pose[:, :2], pose[:, 2]
     n = len(frame.xy)
-    i0 = np.minimum(np.argmin(_sq_dist(xy, frame.xy), axis=1), n - 2)
+    i0 = np.minimum(np.argmin(_sq_dist(xy[:, 0], xy[:, 1], frame.xy), axis=1), n - 2)
     p0, p1 = frame.xy[i0], frame.xy[i0 + 1]
     c, s = np.cos(th), np.sin(th)
     d0, d1 = p0 - xy, p1 - xy
@@ -74,34 +76,36 @@ def route_followers(
     )
     if params.follower_lane_check:
         on_route = np.array(
-            [not o.lane_ids or any(lane in frame.lanes for lane in o.lane_ids) for o in objects]
+            [not o.lane_ids or not frame.lanes.isdisjoint(o.lane_ids) for o in objects]
         )
         follower &= on_route
     seg = p1 - p0
     u = seg / np.hypot(seg[:, 0], seg[:, 1])[:, None]
     s_along = frame.s[i0] + ((xy - p0) * u).sum(1)
     return [
-        FollowerResult(bool(f), float(bb) if np.isfinite(bb) else None, float(d), float(sa))
-        for f, bb, d, sa in zip(follower, b, dth, s_along, strict=True)
+        FollowerResult(f, bb if math.isfinite(bb) else None, d, sa)
+        for f, bb, d, sa in zip(
+            follower.tolist(), b.tolist(), dth.tolist(), s_along.tolist(), strict=True
+        )
     ]
 
 
 def _densify(pts: np.ndarray, run: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Insert points so consecutive points of a run are at most ``spacing`` apart.
-    Returns the points and, for each, the index of the raw point it starts from."""
-    same = run[1:] == run[:-1]
-    a = np.nonzero(same)[0]
-    seg = pts[a + 1, 1:3] - pts[a, 1:3]
-    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / spacing)).astype(np.int64)
-    start = np.repeat(a, n)
-    offset = np.arange(len(start)) - np.repeat(np.cumsum(n) - n, n)
-    frac = offset / np.repeat(n, n)
-    mid = pts[start].copy()
-    mid[:, :3] += frac[:, None] * (pts[start + 1, :3] - pts[start, :3])
-    last = np.nonzero(np.concatenate((~same, [True])))[0]
-    key = np.concatenate((start + frac * 0.5, last.astype(float)))
-    order = np.argsort(key, kind="stable")
-    return np.concatenate((mid, pts[last]))[order], np.concatenate((start, last))[order]
+    """Insert points into rows (t, x, y, yaw) so consecutive points of a run are at most
+    ``spacing`` apart. Returns the points and, for each, the raw point it starts from."""
+    same = np.concatenate((run[1:] == run[:-1], [False]))
+    nxt = np.arange(pts.shape[1]) + same  # a run's last point interpolates towards itself
+    n = np.where(
+        same,
+        np.maximum(1, np.ceil(np.hypot(pts[1, nxt] - pts[1], pts[2, nxt] - pts[2]) / spacing)),
+        1.0,
+    )
+    count = n.astype(np.int64)
+    src = np.repeat(np.arange(pts.shape[1]), count)
+    frac = (np.arange(len(src)) - np.repeat(np.cumsum(count) - count, count)) / n[src]
+    out = pts[:, src]
+    out[:3] += frac * (pts[:3, nxt[src]] - out[:3])
+    return out, src
 
 
 _NONE, _BEFORE, _VOI = (
@@ -110,30 +114,60 @@ _NONE, _BEFORE, _VOI = (
     PathResult(status="voi"),
 )
 
+_CHUNK = 8
+_FAR = 1e9  # [m] where padding waypoints sit: no agent point is ever near them
 
-def _pairs_within(p: np.ndarray, w: np.ndarray, radius: np.ndarray, chunk: int = 8):
-    """Pairs (point, waypoint) closer than the point's ``radius``, with their squared distance,
-    ordered by point then waypoint. Waypoints are grouped in chunks of consecutive ones:
-    a waypoint within r of a point has its chunk's centre within r + the chunk's radius,
-    so exact distances are computed only for the few chunks near each point."""
-    nw = len(w)
-    c_start = np.arange(0, nw, chunk)
-    c_size = np.minimum(chunk, nw - c_start)
-    centre = w[c_start + c_size // 2]
-    c_of = np.arange(nw) // chunk
-    c_rad = np.zeros(len(c_start))
-    np.maximum.at(c_rad, c_of, np.hypot(*(w - centre[c_of]).T))
-    pi, ci = np.nonzero(_sq_dist(p, centre) < (radius[:, None] + c_rad[None, :]) ** 2)
-    cnt = c_size[ci]
-    pp = np.repeat(pi, cnt)
-    ww = np.repeat(c_start[ci], cnt) + (
-        np.arange(int(cnt.sum())) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-    )
-    dx = p[pp, 0] - w[ww, 0]
-    dy = p[pp, 1] - w[ww, 1]
-    d2 = dx * dx + dy * dy
-    keep = np.nonzero(d2 < radius[pp] ** 2)[0]
-    return pp[keep], ww[keep], d2[keep]
+
+class _Chunks:
+    """Waypoints in fixed blocks of ``_CHUNK`` consecutive ones (the last padded far away),
+    each with a centre and a radius: a waypoint within r of a point has its block's centre
+    within r + the block's radius, so exact distances are computed only for the few blocks
+    near each point, block by block as dense (blocks, _CHUNK) arrays."""
+
+    def __init__(self, w: np.ndarray, yaw: np.ndarray) -> None:
+        nw = len(w)
+        nc = -(-nw // _CHUNK)
+        pad = nc * _CHUNK - nw
+        self.x = np.concatenate((w[:, 0], np.full(pad, _FAR))).reshape(nc, _CHUNK)
+        self.y = np.concatenate((w[:, 1], np.full(pad, _FAR))).reshape(nc, _CHUNK)
+        self.cos = np.concatenate((np.cos(yaw), np.zeros(pad)))
+        self.sin = np.concatenate((np.sin(yaw), np.zeros(pad)))
+        self.centre = w[np.minimum(np.arange(nc) * _CHUNK + _CHUNK // 2, nw - 1)]
+        c_of = np.arange(nw) // _CHUNK
+        self.radius = np.zeros(nc)
+        np.maximum.at(self.radius, c_of, np.hypot(*(w - self.centre[c_of]).T))
+
+    def from_index(self, k0: int) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks' coordinates with the waypoints before ``k0`` moved far away."""
+        x, y = self.x.copy(), self.y.copy()
+        x.ravel()[:k0] = _FAR
+        y.ravel()[:k0] = _FAR
+        return x, y
+
+
+def _firsts(a: np.ndarray) -> np.ndarray:
+    """Where each run of equal values of ``a`` starts."""
+    return np.nonzero(np.concatenate(([True], a[1:] != a[:-1])))[0]
+
+
+def _flatten(paths: Sequence[Path], origin: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Every point of every path relative to ``origin`` as rows (t, x, y, yaw), and its path.
+    A path's points stay together and in order, but the trajectories as received come first
+    (one pass over their tuples) and the re-predicted arrays after them. Speed is dropped:
+    nothing below uses it."""
+    listed = [k for k, p in enumerate(paths) if not isinstance(p.points, np.ndarray)]
+    arrays = [k for k, p in enumerate(paths) if isinstance(p.points, np.ndarray)]
+    lens = [len(paths[k].points) for k in listed]
+    n = sum(lens)
+    chain = itertools.chain.from_iterable
+    flat = chain(chain(paths[k].points for k in listed))
+    parts = [np.fromiter(flat, dtype=float, count=n * 5).reshape(n, 5)]
+    parts += [paths[k].points for k in arrays]
+    lens += [len(paths[k].points) for k in arrays]
+    raw = np.concatenate(parts)[:, :4].T.copy()
+    raw[1] -= origin[0]
+    raw[2] -= origin[1]
+    return raw, np.repeat(np.array(listed + arrays, dtype=np.int64), lens)
 
 
 def check_paths(
@@ -141,13 +175,7 @@ def check_paths(
 ) -> list[PathResult]:
     if not paths:
         return []
-    lens = np.array([len(p.points) for p in paths])
-    total = int(lens.sum())
-    flat = itertools.chain.from_iterable(itertools.chain.from_iterable(p.points for p in paths))
-    raw = np.fromiter(flat, dtype=float, count=total * 5).reshape(total, 5)  # t, x, y, yaw, v
-    raw[:, 1] -= frame.origin[0]
-    raw[:, 2] -= frame.origin[1]
-    raw_pid = np.repeat(np.arange(len(paths)), lens)
+    raw, raw_pid = _flatten(paths, frame.origin)
 
     c0 = int(np.searchsorted(frame.s, ego.s - params.rear_distance, side="left"))
     c1 = int(np.searchsorted(frame.s, area.s_end, side="right"))
@@ -155,45 +183,52 @@ def check_paths(
     w, s_w, yaw_w = frame.xy[c0:c1], frame.s[c0:c1], frame.yaw[c0:c1]
     half_l = ego.length / 2.0 + params.longitudinal_safety
     half_w = ego.width / 2.0 + params.lateral_safety
-    dims_all = np.array([(p.length, p.width) for p in paths])
-    reach_all = np.hypot(half_l, half_w) + 0.5 * np.hypot(dims_all[:, 0], dims_all[:, 1])
+    _, _, _, joins, length, width = zip(*paths, strict=True)
+    joins, length, width = np.array(joins), np.array(length), np.array(width)
+    reach_all = np.hypot(half_l, half_w) + 0.5 * np.hypot(length, width)
+    half_length, half_width = length / 2.0, width / 2.0
 
     # Only points near the window's bounding box can meet the route or touch ego's box.
     # A raw segment with any such point has both ends within one segment length of the
     # box, so far segments are dropped before densifying; a run is a stretch of kept points.
     margin = max(params.intersect_distance, float(reach_all.max()))
-    lo, hi = w.min(0) - margin, w.max(0) + margin
+    (x_lo, y_lo), (x_hi, y_hi) = w.min(0) - margin, w.max(0) + margin
     same_path = raw_pid[1:] == raw_pid[:-1]
-    seg_len = np.hypot(*np.diff(raw[:, 1:3], axis=0).T)
+    seg_len = np.hypot(np.diff(raw[1]), np.diff(raw[2]))
     grow = float(seg_len[same_path].max()) if same_path.any() else 0.0
-    keep = np.all((raw[:, 1:3] >= lo - grow) & (raw[:, 1:3] <= hi + grow), axis=1)
+    x, y = raw[1], raw[2]
+    keep = (x >= x_lo - grow) & (x <= x_hi + grow) & (y >= y_lo - grow) & (y <= y_hi + grow)
     boundary = np.concatenate(([True], ~same_path | ~keep[:-1]))
     run = np.cumsum(boundary)[keep]
     kept = np.nonzero(keep)[0]
     results = [_NONE] * len(paths)
     if len(kept) == 0:
         return results
-    pts, src = _densify(raw[kept], run, params.path_spacing)
+    pts, src = _densify(raw[:, kept], run, params.path_spacing)
     pid = raw_pid[kept][src]
-    near = np.nonzero(np.all((pts[:, 1:3] >= lo) & (pts[:, 1:3] <= hi), axis=1))[0]
+    x, y = pts[1], pts[2]
+    near = np.nonzero((x >= x_lo) & (x <= x_hi) & (y >= y_lo) & (y <= y_hi))[0]
     if len(near) == 0:
         return results
-    pts, pid = pts[near], pid[near]
-    reach = reach_all[pid]
-    pp, ww, d2 = _pairs_within(pts[:, 1:3], w, np.maximum(reach, params.intersect_distance))
+    pts, pid = pts[:, near], pid[near]
+    pt, px, py, pyaw = pts
 
-    # filter 2: where each mode first meets the route (points stay in path order); the
-    # nearest waypoint of a point that meets the route lies within intersect_distance
-    m = np.nonzero(d2 < params.intersect_distance**2)[0]
-    first = np.full(len(paths), len(pts))
-    np.minimum.at(first, pid[pp[m]], pp[m])
-    has_meet = first < len(pts)
-    at_first = m[pp[m] == first[pid[pp[m]]]]
-    srt = at_first[np.lexsort((ww[at_first], d2[at_first], pid[pp[at_first]]))]
-    lead = srt[np.concatenate(([True], pid[pp[srt[1:]]] != pid[pp[srt[:-1]]]))] if len(srt) else srt
+    # filter 2: the first point of each mode with a waypoint within intersect_distance,
+    # and there the nearest waypoint (the first of equally near ones). Points, and so the
+    # pairs below, are in path order with each path's points together.
+    chunks = _Chunks(w, yaw_w)
+    centre_d2 = _sq_dist(px, py, chunks.centre)
+    pi, ci = np.nonzero(centre_d2 < (params.intersect_distance + chunks.radius) ** 2)
+    dx = px[pi, None] - chunks.x[ci]
+    dy = py[pi, None] - chunks.y[ci]
+    meets = pi[((dx * dx + dy * dy) < params.intersect_distance**2).any(axis=1)]
+    fp = meets[_firsts(pid[meets])]
+    met = pid[fp]
+    nearest = np.argmin(_sq_dist(px[fp], py[fp], w), axis=1)
+    has_meet = np.zeros(len(paths), dtype=bool)
+    has_meet[met] = True
     s_meet = np.full(len(paths), np.inf)
-    s_meet[pid[pp[lead]]] = s_w[ww[lead]]
-    joins = np.array([p.joins_before for p in paths])
+    s_meet[met] = s_w[nearest]
     before = has_meet & (s_meet < area.s_stop - params.stop_line_tolerance) & joins
     voi = has_meet & ~before
     results = [
@@ -205,51 +240,65 @@ def check_paths(
 
     # collision check (eq. 4-5) over pairs of VOI points and route waypoints ahead of ego
     k0 = int(np.searchsorted(s_w, ego.s, side="left"))
-    cand = np.nonzero(voi[pid[pp]] & (ww >= k0) & (d2 < reach[pp] ** 2))[0]
-    if len(cand) == 0:
+    if k0 >= len(w):
         return results
-    q, n = pp[cand], ww[cand]
-    dims = dims_all[pid[q]]
-    rel = pts[q, 1:3] - w[n]
-    cy, sy = np.cos(yaw_w[n]), np.sin(yaw_w[n])
-    lon = rel[:, 0] * cy + rel[:, 1] * sy
-    lat = -rel[:, 0] * sy + rel[:, 1] * cy
-    phi = pts[q, 3] - yaw_w[n]
-    cp, sp = np.abs(np.cos(phi)), np.abs(np.sin(phi))
-    al, aw = dims[:, 0] / 2.0, dims[:, 1] / 2.0
+    vp = np.nonzero(voi[pid])[0]
+    reach = reach_all[pid[vp]]
+    bx, by = chunks.from_index(k0)
+    c_live = k0 // _CHUNK  # the first block with a waypoint ahead of ego
+    pi, ci = np.nonzero(
+        centre_d2[vp, c_live:] < (reach[:, None] + chunks.radius[None, c_live:]) ** 2
+    )
+    ci += c_live
+    dx = px[vp[pi], None] - bx[ci]
+    dy = py[vp[pi], None] - by[ci]
+    row, col = np.nonzero(dx * dx + dy * dy < (reach[pi] ** 2)[:, None])
+    # pairs within reach, in the order point, then waypoint
+    flat = row * _CHUNK + col
+    dx, dy = dx.ravel()[flat], dy.ravel()[flat]
+    q = vp[pi[row]]
+    n = ci[row] * _CHUNK + col
+    cw, sw = chunks.cos[n], chunks.sin[n]
+    lon = dx * cw + dy * sw
+    lat = dy * cw - dx * sw
+    # cos and sin of (agent yaw - waypoint yaw) by the difference formulas: two trig calls
+    # per point instead of two per pair (the reference's cos(yaw - yaw_k), up to rounding)
+    cq, sq = np.cos(pyaw), np.sin(pyaw)
+    cq, sq = cq[q], sq[q]
+    cp = np.abs(cq * cw + sq * sw)
+    sp = np.abs(sq * cw - cq * sw)
+    path_of = pid[q]
+    al, aw = half_length[path_of], half_width[path_of]
     lon_gap = np.abs(lon) - (half_l + cp * al + sp * aw)
     lat_gap = np.abs(lat) - (half_w + sp * al + cp * aw)
-    in_box = (lon_gap < 0.0) & (lat_gap < 0.0)
-    ttc = np.abs((s_w[n] - ego.s) / ego.speed - pts[q, 0])
-    hit = in_box & (ttc < params.time_threshold)
-    path_of = pid[q]
-    order = np.arange(len(q))
-    hit_paths = np.zeros(len(paths), dtype=bool)
-    hit_paths[path_of[hit]] = True
-
-    for mask, is_hit in ((hit, True), (in_box & ~hit, False)):
-        if not mask.any():
-            continue
-        sel = np.nonzero(mask)[0]
-        if not is_hit:
-            # paths that already collide keep their colliding pair
-            sel = sel[~hit_paths[path_of[sel]]]
-            if len(sel) == 0:
-                continue
-        srt = sel[np.lexsort((order[sel], ttc[sel], path_of[sel]))]
-        grp = path_of[srt]
-        lead = srt[np.concatenate(([True], grp[1:] != grp[:-1]))]
-        min_s = np.full(len(paths), np.inf)
-        np.minimum.at(min_s, path_of[sel], s_w[n[sel]])
-        for k in lead:
-            p = int(path_of[k])
-            results[p] = PathResult(
-                status="voi",
-                in_box=True,
-                collision=is_hit,
-                ttc=float(ttc[k]),
-                lateral_gap=float(lat_gap[k]),
-                longitudinal_gap=float(lon_gap[k]),
-                conflict_s=float(min_s[p]),
-            )
+    box = np.nonzero((lon_gap < 0.0) & (lat_gap < 0.0))[0]
+    if len(box) == 0:
+        return results
+    lon_gap, lat_gap, path_of = lon_gap[box], lat_gap[box], path_of[box]
+    s_n = s_w[n[box]]
+    ttc = np.abs((s_n - ego.s) / ego.speed - pt[q[box]])
+    hit = ttc < params.time_threshold
+    # Every colliding pair has a smaller TTC than every other pair in the box, so the
+    # reported pair of a mode is its in-box pair of least TTC (the first of equal ones),
+    # and a mode collides when that pair does. A mode's pairs are consecutive.
+    start = _firsts(path_of)
+    size = np.diff(np.append(start, len(path_of)))
+    least = np.minimum.reduceat(ttc, start)
+    tied = np.nonzero(ttc == np.repeat(least, size))[0]
+    lead = tied[_firsts(path_of[tied])]
+    # the conflict starts at the least arc length of the pairs of the reported kind
+    counted = np.where(hit | ~np.repeat(hit[lead], size), s_n, np.inf)
+    min_s = np.zeros(len(paths))
+    min_s[path_of[start]] = np.minimum.reduceat(counted, start)
+    boxed = path_of[lead]
+    for p, c, t, lat, lon, cs in zip(
+        boxed.tolist(),
+        hit[lead].tolist(),
+        ttc[lead].tolist(),
+        lat_gap[lead].tolist(),
+        lon_gap[lead].tolist(),
+        min_s[boxed].tolist(),
+        strict=True,
+    ):
+        results[p] = PathResult("voi", True, c, t, lat, lon, cs)
     return results

@@ -9,6 +9,7 @@ plug into :func:`decide_with`.
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from giveway.schemas.v1 import (
@@ -81,13 +82,14 @@ class Area:
     lanes_before: frozenset[str]  # route lanes up to the stop line
 
 
-@dataclass(frozen=True)
-class Path:
+# Path, FollowerResult and PathResult are built per agent or per mode every cycle: named
+# tuples, as they construct several times faster than frozen dataclasses.
+class Path(NamedTuple):
     """One mode of one agent as timed points in the map frame."""
 
     agent: int
     mode: int
-    points: list[Point]
+    points: Sequence[Point] | np.ndarray  # (n, 5) array where re-predicted
     joins_before: (
         bool  # the mode's lanes allow it to join ego's route before the line (or are unknown)
     )
@@ -95,8 +97,7 @@ class Path:
     width: float  # [m] agent width
 
 
-@dataclass(frozen=True)
-class FollowerResult:
+class FollowerResult(NamedTuple):
     """Filter 1 for one agent (paper eq. 1-2)."""
 
     follower: bool
@@ -105,8 +106,7 @@ class FollowerResult:
     s_along: float  # [m] the agent's position along the route
 
 
-@dataclass(frozen=True)
-class PathResult:
+class PathResult(NamedTuple):
     """Filter 2 and the collision check for one path."""
 
     status: str  # "none" (never meets the route), "before" (meets it before the line), "voi"
@@ -166,14 +166,31 @@ def route_frame(route: EgoRoute, origin: tuple[float, float], params: DeciderPar
     s = geometry.arc_lengths(res[:, :2])
     # a resampled point belongs to the raw segment it lies on; that segment's first waypoint names the lane
     idx = np.clip(np.searchsorted(s_raw, s, side="right") - 1, 0, len(raw) - 1)
+    xy, yaw = res[:, :2].copy(), res[:, 2].copy()
+    for a in (xy, yaw, s):
+        a.flags.writeable = False  # frames are shared across cycles
     return RouteFrame(
-        xy=res[:, :2].copy(),
-        yaw=res[:, 2].copy(),
+        xy=xy,
+        yaw=yaw,
         s=s,
         lane_ids=[ids[i] for i in idx],
         origin=origin,
         lanes=frozenset(ids),
     )
+
+
+_LAST_FRAME: list[tuple[EgoRoute, float, RouteFrame]] = []
+
+
+def cached_route_frame(route: EgoRoute, params: DeciderParams) -> RouteFrame:
+    """The frame of ``route`` relative to its first waypoint, reused while the same route
+    message comes in: the route is latched and changes far less often than the cycle runs."""
+    if _LAST_FRAME and _LAST_FRAME[0][0] is route and _LAST_FRAME[0][1] == params.route_spacing:
+        return _LAST_FRAME[0][2]
+    x0, y0, _ = route.waypoints[0]
+    frame = route_frame(route, (x0, y0), params)
+    _LAST_FRAME[:] = [(route, params.route_spacing, frame)]
+    return frame
 
 
 def ego_on_route(frame: RouteFrame, ego: EgoState) -> float:
@@ -225,6 +242,29 @@ def find_area(
     return best
 
 
+class LanePolyline:
+    """Concatenated centrelines of a lane sequence, with what projecting onto it needs."""
+
+    def __init__(self, line: np.ndarray) -> None:
+        self.line = line
+        self.s = geometry.arc_lengths(line)
+        self.ax, self.ay = line[:-1, 0].copy(), line[:-1, 1].copy()
+        self.abx, self.aby = np.diff(line[:, 0]), np.diff(line[:, 1])
+        self.len2 = np.maximum(self.abx * self.abx + self.aby * self.aby, 1e-12)
+        self.seg_len = np.sqrt(self.len2)
+        self.seg_yaw = np.arctan2(self.aby, self.abx)
+
+    def arc_length(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Arc length [m] of the foot points of points ``x, y`` (as ``geometry.project``),
+        without rebuilding the segments for every call."""
+        dx, dy = x[:, None] - self.ax, y[:, None] - self.ay
+        t = np.clip((dx * self.abx + dy * self.aby) / self.len2, 0.0, 1.0)
+        dx -= t * self.abx
+        dy -= t * self.aby
+        seg = np.argmin(dx * dx + dy * dy, axis=1)
+        return self.s[seg] + t[np.arange(len(x)), seg] * self.seg_len[seg]
+
+
 class MapIndex:
     """Lanes by id and the polylines of lane sequences of one MapLanes message. The map is
     latched and immutable, so this is built once per map, not once per cycle."""
@@ -234,10 +274,10 @@ class MapIndex:
     def __init__(self, msg: MapLanes) -> None:
         self.msg = msg
         self.lanes = {lane.id: lane for lane in msg.lanes}
-        self._polylines: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray] | None] = {}
+        self._polylines: dict[tuple[str, ...], LanePolyline | None] = {}
 
-    def polyline(self, lane_ids: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray] | None:
-        """Concatenated centrelines of the known lanes of ``lane_ids`` and their arc lengths."""
+    def polyline(self, lane_ids: tuple[str, ...]) -> LanePolyline | None:
+        """The known lanes of ``lane_ids`` end to end (None when fewer than two distinct points)."""
         if lane_ids not in self._polylines:
             if len(self._polylines) >= self.MAX_POLYLINES:
                 self._polylines.clear()
@@ -246,7 +286,7 @@ class MapIndex:
             if known:
                 line = np.concatenate([np.asarray(lane.waypoints, dtype=float)[:, :2] for lane in known])
                 line = line[np.concatenate(([True], np.hypot(*np.diff(line, axis=0).T) > 1e-9))]
-            self._polylines[lane_ids] = (line, geometry.arc_lengths(line)) if len(line) >= 2 else None
+            self._polylines[lane_ids] = LanePolyline(line) if len(line) >= 2 else None
         return self._polylines[lane_ids]
 
 
@@ -269,28 +309,47 @@ def agent_paths(
     stop_lines: StopLines,
     params: DeciderParams,
 ) -> list[Path]:
-    """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along the mode's lanes."""
+    """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along
+    the mode's lanes. A mode's points are its trajectory as received, or for a re-predicted
+    one an (n, 5) array."""
     kinds = set(params.yield_kinds)
     give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
-    out: list[Path] = []
-    slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> indices into out
+    slow = [
+        not skip[i]
+        and abs(obj.object.v) < params.slow_agent_threshold
+        and not _waiting_at_own_line(obj, give_way_lanes, params)
+        for i, obj in enumerate(objects)
+    ]
+    slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> agents
+    for i, obj in enumerate(objects):
+        if slow[i]:
+            for mode in obj.modes:
+                agents = slow_modes.setdefault(tuple(mode.lane_ids), [])
+                if not agents or agents[-1] != i:  # two modes of one agent along the same lanes
+                    agents.append(i)
+    again: dict[tuple[int, tuple[str, ...]], np.ndarray] = {}
+    for key, agents in slow_modes.items():
+        pts = _repredict([objects[i].object for i in agents], key, index, params)
+        again.update(((i, key), p) for i, p in zip(agents, pts, strict=True))
+    before = area.lanes_before
+    out = []
     for i, obj in enumerate(objects):
         if skip[i]:
             continue
-        o = obj.object
-        slow = abs(o.v) < params.slow_agent_threshold and not _waiting_at_own_line(
-            obj, give_way_lanes, params
-        )
+        length, width = obj.object.length, obj.object.width
         for j, mode in enumerate(obj.modes):
-            if slow:
-                slow_modes.setdefault(tuple(mode.lane_ids), []).append(len(out))
-            joins = not mode.lane_ids or any(lane in area.lanes_before for lane in mode.lane_ids)
-            out.append(Path(i, j, mode.trajectory, joins, o.length, o.width))
-    for key, idx in slow_modes.items():
-        pts = _repredict([objects[out[k].agent].object for k in idx], key, index, params)
-        for k, p in zip(idx, pts, strict=True):
-            out[k] = replace(out[k], points=p)
+            lanes = mode.lane_ids
+            points = again[i, tuple(lanes)] if slow[i] else mode.trajectory
+            joins = not lanes or not before.isdisjoint(lanes)
+            out.append(Path(i, j, points, joins, length, width))
     return out
+
+
+def point_list(points: "Sequence[Point] | np.ndarray") -> Sequence[Point]:
+    """A path's points as a sequence of 5-tuples, whichever form they came in."""
+    if isinstance(points, np.ndarray):
+        return [tuple(p) for p in points.tolist()]
+    return points
 
 
 def _waiting_at_own_line(
@@ -312,7 +371,7 @@ def _waiting_at_own_line(
 
 def _repredict(
     objs: Sequence[TrackedObject], lane_ids: tuple[str, ...], index: "MapIndex", params: DeciderParams
-) -> list[list[Point]]:
+) -> list[np.ndarray]:
     """The authors' rule for slow agents: drive the mode's lanes at a fixed speed, so a car
     standing in the roundabout still reaches ego's conflict zone in the check.
     All agents whose mode follows the same lanes are re-predicted at once."""
@@ -323,14 +382,11 @@ def _repredict(
     times = np.arange(n) * params.reprediction_step
     polyline = index.polyline(lane_ids)
     if polyline is not None:
-        line, sl = polyline
-        s = (
-            geometry.project(np.array([[o.x, o.y] for o in objs]), line).arc_length[:, None]
-            + speed * times
-        )
+        line, sl = polyline.line, polyline.s
+        x0, y0 = np.array([o.x for o in objs]), np.array([o.y for o in objs])
+        s = polyline.arc_length(x0, y0)[:, None] + speed * times
         seg = np.clip(np.searchsorted(sl, s, side="right") - 1, 0, len(line) - 2)
-        d = line[seg + 1] - line[seg]
-        yaw = np.arctan2(d[..., 1], d[..., 0])
+        yaw = polyline.seg_yaw[seg]
         # past the end of the known lanes: carry on straight
         over = np.maximum(s - sl[-1], 0.0)
         x = np.interp(s, sl, line[:, 0]) + over * np.cos(yaw)
@@ -340,12 +396,13 @@ def _repredict(
         x = np.array([o.x for o in objs])[:, None] + speed * times * np.cos(heading)
         y = np.array([o.y for o in objs])[:, None] + speed * times * np.sin(heading)
         yaw = np.broadcast_to(heading, x.shape)
-    t = np.broadcast_to(times, x.shape)
-    v = np.broadcast_to(speed, x.shape)
-    return [
-        list(zip(*cols, strict=True))
-        for cols in zip(t.tolist(), x.tolist(), y.tolist(), yaw.tolist(), v.tolist(), strict=True)
-    ]
+    out = np.empty(x.shape + (5,))
+    out[..., 0] = times
+    out[..., 1] = x
+    out[..., 2] = y
+    out[..., 3] = yaw
+    out[..., 4] = speed
+    return list(out)
 
 
 def decide_with(
@@ -368,7 +425,7 @@ def decide_with(
     )
     index = map_index(lanes_msg)
     lanes = index.lanes
-    frame = route_frame(route, (ego.pose.x, ego.pose.y), params)
+    frame = cached_route_frame(route, params)
     s_ego = ego_on_route(frame, ego)
     objects = preds.objects
     f1 = followers_fn(frame, objects, params)

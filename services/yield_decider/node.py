@@ -42,7 +42,7 @@ class DeciderNode:
         self.node.subscribe("ego/route", self._on_route)
         self.node.subscribe("map/stop_lines", self._on_stop_lines)
         self.node.subscribe("map/lanes", self._on_lanes)
-        self.node.subscribe(PREDICTIONS, self._on_predictions)
+        self.node.subscribe(PREDICTIONS, self._on_predictions, latest_only=True)
         self.node.every(
             min(params.failsafe_period, params.prediction_timeout) / 2.0, self._watchdog
         )

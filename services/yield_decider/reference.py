@@ -18,6 +18,7 @@ from giveway.services.yield_decider.decision import (
     PathResult,
     RouteFrame,
     decide_with,
+    point_list,
 )
 from giveway.services.yield_decider.params import DeciderParams
 
@@ -114,7 +115,7 @@ def check_paths(
     half_w = ego.width / 2.0 + params.lateral_safety
     results = []
     for path in paths:
-        pts = _densify(path.points, params.path_spacing, frame.origin)
+        pts = _densify(point_list(path.points), params.path_spacing, frame.origin)
         # filter 2: the first point that meets ego's route
         s_meet = None
         for _t, x, y, _, _ in pts:

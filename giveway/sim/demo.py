@@ -1,0 +1,102 @@
+"""``giveway demo``: the whole system on the default roundabout, one lockstep episode.
+
+Starts a router, the four services and the SUMO bridge's pipeline link as separate
+processes talking over Zenoh, prints each decision and state change as it happens,
+ends with the referee's verdict and writes a bird's-eye PNG to the current folder.
+"""
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from giveway.runtime.config import RuntimeConfig
+from giveway.sim import params as sim_params
+from giveway.sim import scenarios
+from giveway.sim.bridge_cli import decision_printer, verdict_line
+from giveway.sim.episode import Episode, Trace
+from giveway.sim.stack import Stack
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--scenario", default="roundabout", help=f"one of {', '.join(scenarios.available())}"
+    )
+    parser.add_argument(
+        "--episode", type=int, default=2, help="episode index (default 2: 300 veh/h)"
+    )
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--noise", default="none", help="perception noise profile from sim.yaml")
+    parser.add_argument(
+        "--png", default="giveway-demo.png", help="bird's-eye plot (default ./giveway-demo.png)"
+    )
+    parser.add_argument("--logs", help="keep the services' logs here (default: temporary)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from giveway.sim.pipeline import PipelineLink
+    from giveway.sim.plot import birdseye
+
+    params = sim_params.load()
+    started = time.monotonic()
+
+    def emit(msg: str) -> None:
+        print(msg, flush=True)
+
+    with tempfile.TemporaryDirectory(prefix="giveway-demo-") as tmp:
+        work = Path(tmp)
+        sc = scenarios.build(args.scenario, work, args.seed * 1000 + args.episode)
+        logs = Path(args.logs) if args.logs else work / "logs"
+        emit(
+            f"scenario {sc.name} episode {sc.episode_seed}: priority flow {sc.density} veh/h, "
+            f"ego departs at {sc.ego_depart:.1f} s"
+        )
+        with Stack(logs) as stack:
+            endpoint = stack.start(sc.net)
+            emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")
+            episodes: list[Episode] = []
+            printer = decision_printer(
+                emit, lambda: episodes[0] if episodes else None
+            )
+            link = PipelineLink(RuntimeConfig(connect=[endpoint]), on_decision=printer)
+            trace = Trace()
+            try:
+                episodes.append(
+                    Episode(
+                        sc,
+                        "giveway",
+                        params,
+                        work,
+                        link=link,
+                        noise=args.noise,
+                        on_event=emit,
+                        trace=trace,
+                        health=stack.dead,
+                    )
+                )
+                result = episodes[0].run()
+            except RuntimeError as exc:
+                emit(f"giveway demo: {exc}")
+                for name in ("prediction", "decider", "fsm", "map"):
+                    log = logs / f"{name}.log"
+                    if log.is_file() and any(name in d for d in stack.dead()):
+                        emit(
+                            f"--- last lines of {log} ---\n"
+                            + "\n".join(log.read_text().splitlines()[-8:])
+                        )
+                return 1
+            finally:
+                link.close()
+            dead = stack.dead()
+        if dead:
+            emit(f"warning: these processes died during the episode: {', '.join(dead)}")
+        png = birdseye(sc.net, trace, result, Path(args.png))
+    emit(verdict_line(result))
+    waits = sorted(episodes[0].answer_wall) if episodes else []
+    if waits:
+        emit(
+            f"pipeline round trip per step: median {1000 * waits[len(waits) // 2]:.1f} ms, "
+            f"max {1000 * waits[-1]:.1f} ms over {len(waits)} steps"
+        )
+    emit(f"bird's-eye plot: {png.resolve()}  ({time.monotonic() - started:.1f} s in all)")
+    return 0 if not dead else 1

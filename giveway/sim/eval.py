@@ -1,0 +1,150 @@
+"""``giveway eval``: every policy on the same episodes of a suite or your network, judged."""
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+from giveway.runtime.cli_args import add_params_arguments
+from giveway.runtime.config import RuntimeConfig
+from giveway.runtime.params import ParamsError
+from giveway.sim import params as sim_params
+from giveway.sim import scenarios
+from giveway.sim.episode import POLICIES
+from giveway.sim.runner import report, run_policy, summarize
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group()
+    src.add_argument(
+        "--suite", default=None, help="suite or single scenario name (default: standard)"
+    )
+    src.add_argument("--net", help="your SUMO .net.xml (with --routes and --ego)")
+    parser.add_argument("--routes", help="routes file defining the traffic and the ego vehicle")
+    parser.add_argument("--ego", default="ego", help="ego's vehicle id in --routes (default ego)")
+    parser.add_argument("--episodes", type=int, default=5, help="episodes per scenario (default 5)")
+    parser.add_argument("--seed", type=int, default=1, help="base seed: episode k uses seed*1000+k")
+    parser.add_argument(
+        "--policy",
+        default="never-yield,always-stop,sumo",
+        help=f"comma-separated, of {', '.join(POLICIES)}",
+    )
+    parser.add_argument("--noise", default="none", help="perception noise profile from sim.yaml")
+    parser.add_argument("--json", dest="json_out", required=True, help="write the results here")
+    parser.add_argument(
+        "--keep-sumo-output",
+        metavar="DIR",
+        help="keep SUMO's ssm/collision/tripinfo XML per episode",
+    )
+    parser.add_argument("--report", metavar="DIR", help="write report.md and eval.png here")
+    parser.add_argument(
+        "--workdir", help="where networks and routes are built (default: a temporary folder)"
+    )
+    add_params_arguments(parser, str(sim_params.DEFAULT_PATH))
+
+
+def episode_list(args: argparse.Namespace, workdir: Path) -> list:
+    seeds = [args.seed * 1000 + k for k in range(args.episodes)]
+    if args.net:
+        if not args.routes:
+            raise ValueError("--net needs --routes (and --ego when ego's id is not 'ego')")
+        return [scenarios.from_files(args.net, args.routes, args.ego, workdir, s) for s in seeds]
+    return [
+        scenarios.build(name, workdir, s)
+        for name in scenarios.names(args.suite or "standard")
+        for s in seeds
+    ]
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    policies = [p.strip() for p in args.policy.split(",") if p.strip()]
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown or args.episodes < 1:
+        print(
+            f"giveway eval: unknown policy {unknown} (known: {', '.join(POLICIES)})"
+            " or --episodes < 1",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        params = sim_params.load(args.params, args.overrides)
+    except ParamsError as exc:
+        print(f"giveway eval: {exc}", file=sys.stderr)
+        return 2
+    if args.noise not in params.noise:
+        print(
+            f"giveway eval: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}",
+            file=sys.stderr,
+        )
+        return 2
+    with tempfile.TemporaryDirectory(prefix="giveway-eval-") as tmp:
+        workdir = Path(args.workdir or tmp)
+        outdir = Path(args.keep_sumo_output) if args.keep_sumo_output else workdir / "sumo"
+        outdir.mkdir(parents=True, exist_ok=True)
+        try:
+            episodes = episode_list(args, workdir)
+        except (KeyError, ValueError, FileNotFoundError, RuntimeError) as exc:
+            print(f"giveway eval: {exc}", file=sys.stderr)
+            return 2
+        summary: dict = {"policies": {}}
+        with Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("{task.fields[last]}"),
+        ) as progress:
+            for policy in policies:
+                task = progress.add_task(f"{policy:12s}", total=len(episodes), last="")
+
+                def done(r, task=task) -> None:
+                    progress.update(
+                        task,
+                        advance=1,
+                        last=f"{r.scenario}-{r.episode_seed}: {'ok' if r.success else 'FAIL'}",
+                    )
+
+                try:
+                    results = _run_one(policy, episodes, params, outdir, workdir, args.noise, done)
+                except RuntimeError as exc:
+                    progress.stop()
+                    print(f"giveway eval: policy {policy}: {exc}", file=sys.stderr)
+                    return 1
+                summary["policies"][policy] = summarize(results)
+        Path(args.json_out).write_text(json.dumps(summary, indent=2))
+        if args.report:
+            report(summary, Path(args.report))
+    for name, p in summary["policies"].items():
+        print(
+            f"{name:12s} episodes={p['episodes']} success={p['success_ratio']:.3f} collisions={p['collisions']} "
+            f"conflicts={p['conflicts']} disturbances={p['disturbances']} deadlocks={p['deadlocks']} "
+            f"unnecessary_stops={p['unnecessary_stops']} mean_time_through={p['mean_time_through_s']}"
+        )
+    return 0
+
+
+def _run_one(policy, episodes, params, outdir, workdir, noise, done):
+    if policy != "giveway":
+        return run_policy(policy, episodes, params, outdir, noise=noise, on_result=done)
+    from giveway.sim.pipeline import PipelineLink
+    from giveway.sim.stack import Stack
+
+    with Stack(workdir / "logs") as stack:
+        stack.start(episodes[0].net)
+        link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]))
+        try:
+            return run_policy(
+                policy,
+                episodes,
+                params,
+                outdir,
+                stack=stack,
+                link=link,
+                noise=noise,
+                on_result=done,
+            )
+        finally:
+            link.close()

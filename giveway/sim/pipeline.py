@@ -1,0 +1,106 @@
+"""The bridge's side of the bus: publish ego state, route and objects; receive the FSM's answer."""
+
+import threading
+import time
+from collections.abc import Callable
+
+from giveway.runtime.config import RuntimeConfig
+from giveway.runtime.node import Node
+from giveway.schemas import Envelope
+from giveway.schemas.v1 import (
+    BehaviorState,
+    EgoRoute,
+    EgoState,
+    ObjectList,
+    StopLines,
+    YieldDecision,
+)
+
+SERVICE = "sim_bridge"
+
+
+class PipelineLink:
+    """One Zenoh node for a whole run (many episodes): sequence numbers keep rising across them."""
+
+    def __init__(
+        self, runtime: RuntimeConfig, on_decision: Callable[[YieldDecision], None] | None = None
+    ) -> None:
+        self.node = Node(SERVICE, runtime)
+        self._cond = threading.Condition()
+        self._answers: dict[int, BehaviorState] = {}
+        self.latest: BehaviorState | None = None
+        self.latest_at = -1.0  # monotonic time of the latest answer
+        self.stop_lines: StopLines | None = None
+        self.decision_kinds: dict[int, str] = {}  # source_seq -> decision kind, for the warm-up
+        self._on_decision = on_decision
+        self._state_pub = self.node.publisher("ego/state")
+        self._route_pub = self.node.publisher("ego/route")
+        self._objects_pub = self.node.publisher("perception/objects")
+        self.node.subscribe("behavior/state", self._on_behavior)
+        self.node.subscribe("decision/yield", self._on_yield, ordered=False)
+        self.node.subscribe("map/stop_lines", self._on_stop_lines, ordered=False)
+
+    def _on_behavior(self, msg: BehaviorState, env: Envelope) -> None:
+        with self._cond:
+            self.latest, self.latest_at = msg, time.monotonic()
+            if msg.source_seq is not None:
+                self._answers[msg.source_seq] = msg
+                if len(self._answers) > 256:
+                    for k in sorted(self._answers)[:-64]:
+                        del self._answers[k]
+            self._cond.notify_all()
+
+    def _on_yield(self, msg: YieldDecision, env: Envelope) -> None:
+        with self._cond:
+            self.decision_kinds[msg.source_seq] = msg.decision.kind
+            if len(self.decision_kinds) > 256:
+                for k in sorted(self.decision_kinds)[:-64]:
+                    del self.decision_kinds[k]
+        if self._on_decision is not None:
+            self._on_decision(msg)
+
+    def _on_stop_lines(self, msg: StopLines, env: Envelope) -> None:
+        with self._cond:
+            self.stop_lines = msg
+            self._cond.notify_all()
+
+    def publish_state(self, state: EgoState) -> None:
+        self._state_pub.put(state)
+
+    def publish_route(self, route: EgoRoute) -> None:
+        self._route_pub.put(route)
+
+    def publish_objects(self, objects: ObjectList) -> int:
+        return self._objects_pub.put(objects)
+
+    def wait_answer(self, seq: int | set[int], timeout: float) -> BehaviorState | None:
+        """The BehaviorState answering ``seq`` (or one of a set), or None after ``timeout`` [s]."""
+        wanted = {seq} if isinstance(seq, int) else seq
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not (hit := wanted & self._answers.keys()):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cond.wait(left)
+            return self._answers.pop(min(hit))
+
+    def wait_map(self, lane_ids: set[str], timeout: float) -> bool:
+        """Wait for stop lines of this network (a restarted map service may still be loading)."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                sl = self.stop_lines
+                if sl is not None and all(s.lane in lane_ids for s in sl.stop_lines):
+                    return True
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(min(left, 0.5))
+
+    def forget_map(self) -> None:
+        with self._cond:
+            self.stop_lines = None
+
+    def close(self) -> None:
+        self.node.close()

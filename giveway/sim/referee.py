@@ -1,0 +1,162 @@
+"""The referee: judges an episode from SUMO's own view, never from the pipeline's.
+
+Collisions, conflicts and time through come from SUMO's output files (collision
+output, SSM device on ego, tripinfo), so anyone can re-judge a kept run without this
+code. Disturbance of priority traffic and unnecessary stops need SUMO's state while
+it runs: :class:`Monitor` watches each step through plain numbers handed to it.
+"""
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from giveway.sim.params import RefereeParams
+
+
+@dataclass(frozen=True)
+class Conflict:
+    foe: str
+    min_ttc: float | None  # [s]
+    max_drac: float | None  # [m/s²]
+    pet: float | None  # [s]
+
+
+def read_collisions(path: Path, ego: str) -> list[dict[str, str]]:
+    """Every collision SUMO logged in which ego is collider or victim."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return []
+    root = ET.parse(path).getroot()
+    return [
+        dict(c.attrib)
+        for c in root.iter("collision")
+        if ego in (c.get("collider"), c.get("victim"))
+    ]
+
+
+def read_ssm(path: Path) -> list[Conflict]:
+    """The SSM device's conflicts of the equipped vehicle, with their extreme values."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return []
+    out = []
+    for c in ET.parse(path).getroot().iter("conflict"):
+        out.append(
+            Conflict(c.get("foe", "?"), _value(c, "minTTC"), _value(c, "maxDRAC"), _value(c, "PET"))
+        )
+    return out
+
+
+def _value(conflict: ET.Element, tag: str) -> float | None:
+    el = conflict.find(tag)
+    if el is None:
+        return None
+    try:
+        v = float(el.get("value", "nan"))
+    except ValueError:
+        return None
+    return v if math.isfinite(v) else None
+
+
+def serious(conflicts: list[Conflict], p: RefereeParams) -> list[Conflict]:
+    """Conflicts beyond the referee's thresholds (stricter than SUMO's logging thresholds)."""
+    return [
+        c
+        for c in conflicts
+        if (c.min_ttc is not None and c.min_ttc < p.ttc_threshold)
+        or (c.max_drac is not None and c.max_drac > p.drac_threshold)
+        or (c.pet is not None and c.pet < p.pet_threshold)
+    ]
+
+
+def read_trip(path: Path, ego: str) -> dict[str, float] | None:
+    """Ego's tripinfo (depart, arrival, duration [s]); arrival < 0 when it never arrived."""
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    for t in ET.parse(path).getroot().iter("tripinfo"):
+        if t.get("id") == ego:
+            return {k: float(t.get(k, "-1")) for k in ("depart", "arrival", "duration")}
+    return None
+
+
+@dataclass
+class Other:
+    """One non-ego vehicle at one step, as the monitor needs it."""
+
+    id: str
+    edge: str
+    lane: str
+    lane_pos: float  # [m] front bumper along its lane
+    lane_length: float  # [m]
+    speed: float  # [m/s]
+    accel: float  # [m/s²]
+    leader: str | None  # vehicle ahead within the disturbance range
+
+
+@dataclass
+class Area:
+    junction: str
+    stop_s: float
+    exit_s: float
+    foe_edges: frozenset[str]  # incoming edges with priority over ego
+    foe_internal: frozenset[str]  # internal lanes of their links
+    ego_edge: str
+
+
+@dataclass
+class Monitor:
+    params: RefereeParams
+    areas: list[Area]
+    ego: str
+    disturbed: dict[str, tuple[float, float]] = field(
+        default_factory=dict
+    )  # vehicle -> (time, accel)
+    unnecessary_stops: list[float] = field(default_factory=list)
+    justified_stops: list[float] = field(default_factory=list)
+    _stopped: bool = False
+
+    def _priority_near(self, area: Area, other: Other, horizon_m: float) -> bool:
+        if other.lane in area.foe_internal:
+            return True
+        return other.edge in area.foe_edges and other.lane_length - other.lane_pos <= horizon_m
+
+    def update(
+        self,
+        t: float,
+        ego_s: float | None,
+        ego_speed: float,
+        ego_has_close_leader: bool,
+        others: list[Other],
+    ) -> None:
+        if ego_s is None:  # ego is off its route (should not happen): nothing to judge this step
+            return
+        p = self.params
+        for area in self.areas:
+            inside = area.stop_s <= ego_s <= area.exit_s + p.area_exit_distance
+            if inside:
+                for o in others:
+                    if (
+                        o.accel >= -p.disturb_decel
+                        or o.id in self.disturbed
+                        or o.edge == area.ego_edge
+                    ):
+                        continue
+                    if self._priority_near(area, o, p.disturb_range) or o.leader == self.ego:
+                        self.disturbed[o.id] = (t, o.accel)
+        stopped = ego_speed < p.stopped_speed
+        if stopped and not self._stopped and not ego_has_close_leader:
+            for area in self.areas:
+                if area.stop_s - p.stop_zone <= ego_s <= area.stop_s + 1.0:
+                    if any(self._within_gap(area, o) for o in others):
+                        self.justified_stops.append(t)
+                    else:
+                        self.unnecessary_stops.append(t)
+                    break
+        self._stopped = stopped
+
+    def _within_gap(self, area: Area, o: Other) -> bool:
+        if o.lane in area.foe_internal:
+            return True
+        if o.edge not in area.foe_edges:
+            return False
+        remaining = max(0.0, o.lane_length - o.lane_pos)
+        return remaining / max(o.speed, 0.1) < self.params.critical_gap

@@ -1,0 +1,142 @@
+"""Runs episodes for policies and aggregates the referee's verdicts into the eval JSON."""
+
+import statistics
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+from giveway.sim.episode import Episode, Result
+from giveway.sim.params import SimParams
+from giveway.sim.pipeline import PipelineLink
+from giveway.sim.scenarios import Scenario
+from giveway.sim.stack import Stack
+
+
+def run_policy(
+    policy: str,
+    scenarios: Iterable[Scenario],
+    params: SimParams,
+    outdir: Path,
+    *,
+    stack: Stack | None = None,
+    link: PipelineLink | None = None,
+    noise: str = "none",
+    clock: str = "lockstep",
+    stamp_offset: float = 0.0,
+    on_result: Callable[[Result], None] | None = None,
+) -> list[Result]:
+    """Episodes in order; for ``giveway`` the map service follows the scenario's network."""
+    results = []
+    stamp = stamp_offset
+    for sc in scenarios:
+        if policy == "giveway":
+            assert stack is not None and link is not None
+            if stack.map_net != sc.net:
+                link.forget_map()
+                stack.serve_map(sc.net)
+            dead = stack.dead()
+            if dead:
+                raise RuntimeError(f"pipeline processes died: {', '.join(dead)}")
+        health = stack.dead if stack is not None else None
+        result = Episode(
+            sc,
+            policy,
+            params,
+            outdir,
+            link=link,
+            clock=clock,
+            noise=noise,
+            stamp_base=stamp,
+            health=health,
+        ).run()
+        stamp += params.bridge.max_episode_s + 300.0 + params.bridge.stamp_gap
+        results.append(result)
+        if on_result is not None:
+            on_result(result)
+    return results
+
+
+def summarize(results: list[Result]) -> dict[str, Any]:
+    def block(rs: list[Result]) -> dict[str, Any]:
+        times = [r.time_through_s for r in rs if r.time_through_s is not None]
+        return {
+            "episodes": len(rs),
+            "success_ratio": (sum(r.success for r in rs) / len(rs)) if rs else 0.0,
+            "collisions": sum(r.collision for r in rs),
+            "conflicts": sum(r.conflicts for r in rs),
+            "disturbances": sum(r.disturbances for r in rs),
+            "deadlocks": sum(r.deadlock for r in rs),
+            "unnecessary_stops": sum(r.unnecessary_stops for r in rs),
+            "mean_time_through_s": statistics.fmean(times) if times else None,
+            "stale_steps": sum(r.stale_steps for r in rs),
+        }
+
+    out = block(results)
+    names = list(dict.fromkeys(r.scenario for r in results))
+    out["per_scenario"] = {n: block([r for r in results if r.scenario == n]) for n in names}
+    out["per_episode"] = [r.verdict() for r in results]
+    return out
+
+
+def report(summary: dict[str, Any], outdir: Path) -> Path:
+    """Markdown table per scenario and policy, plus a success and time-through bar chart."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    outdir.mkdir(parents=True, exist_ok=True)
+    policies = summary["policies"]
+    scen = list(dict.fromkeys(s for p in policies.values() for s in p["per_scenario"]))
+    cols = [
+        "episodes",
+        "success_ratio",
+        "collisions",
+        "conflicts",
+        "disturbances",
+        "deadlocks",
+        "unnecessary_stops",
+        "mean_time_through_s",
+    ]
+    lines = ["# giveway eval report", ""]
+    for s in [*scen, "all"]:
+        lines += [
+            f"## {s}",
+            "",
+            "| policy | " + " | ".join(cols) + " |",
+            "|---" * (len(cols) + 1) + "|",
+        ]
+        for name, p in policies.items():
+            row = p if s == "all" else p["per_scenario"].get(s)
+            if row is None:
+                continue
+            cells = [f"{row[c]:.3f}" if isinstance(row[c], float) else str(row[c]) for c in cols]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        lines.append("")
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    width = 0.8 / max(1, len(policies))
+    for i, (name, p) in enumerate(policies.items()):
+        xs = [j + i * width for j in range(len(scen))]
+        axes[0].bar(
+            xs,
+            [p["per_scenario"].get(s, {}).get("success_ratio", 0.0) for s in scen],
+            width,
+            label=name,
+        )
+        axes[1].bar(
+            xs,
+            [p["per_scenario"].get(s, {}).get("mean_time_through_s") or 0.0 for s in scen],
+            width,
+            label=name,
+        )
+    for ax, title in zip(axes, ("success ratio", "mean time through [s]"), strict=True):
+        ax.set_xticks([j + 0.4 - width / 2 for j in range(len(scen))], scen, rotation=30)
+        ax.set_title(title)
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(outdir / "eval.png")
+    plt.close(fig)
+    lines.append("![success and time through](eval.png)")
+    path = outdir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path

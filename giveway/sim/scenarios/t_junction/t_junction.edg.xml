@@ -1,0 +1,8 @@
+<edges>
+    <edge id="WC" from="W" to="C" priority="2" numLanes="1" speed="13.89"/>
+    <edge id="CE" from="C" to="E" priority="2" numLanes="1" speed="13.89"/>
+    <edge id="EC" from="E" to="C" priority="2" numLanes="1" speed="13.89"/>
+    <edge id="CW" from="C" to="W" priority="2" numLanes="1" speed="13.89"/>
+    <edge id="SC" from="S" to="C" priority="1" numLanes="1" speed="13.89"/>
+    <edge id="CS" from="C" to="S" priority="1" numLanes="1" speed="13.89"/>
+</edges>

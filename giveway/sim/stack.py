@@ -1,0 +1,112 @@
+"""The pipeline as child processes: a router, the map, prediction, decider and FSM services.
+
+Each child is ``python -m giveway.cli <service> serve ... --connect <router>``; they stop
+with SIGTERM (Node.run closes cleanly on it) and are killed if they do not within a grace time.
+"""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", "fsm"))
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_for_port(endpoint: str, proc: subprocess.Popen, timeout: float = 20.0) -> None:
+    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(
+                f"the router exited with {proc.returncode} before listening on {endpoint}"
+            )
+        try:
+            with socket.create_connection((host, int(port)), timeout=0.2):
+                return
+        except OSError:
+            time.sleep(0.05)
+    raise TimeoutError(f"nothing listens on {endpoint} after {timeout} s")
+
+
+class Stack:
+    def __init__(self, logdir: Path, *, vehicle: str = "ego") -> None:
+        self.logdir = Path(logdir)
+        self.logdir.mkdir(parents=True, exist_ok=True)
+        self.vehicle = vehicle
+        self.endpoint = ""
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.map_net: Path | None = None
+
+    def _start(self, name: str, *args: str) -> subprocess.Popen:
+        log = (self.logdir / f"{name}.log").open("a")
+        env = {**os.environ, "PYTHONUNBUFFERED": "1", "GIVEWAY_VEHICLE": self.vehicle}
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "giveway.cli", *args],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+        )
+        self.procs[name] = proc
+        return proc
+
+    def start(self, net: Path) -> str:
+        """Router first (the services connect to it), then the services; returns the router endpoint."""
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        router = self._start("router", "router", "--listen", self.endpoint)
+        wait_for_port(self.endpoint, router)
+        for name, _ in SERVICES:
+            self._start(name, name, "serve", "--connect", self.endpoint)
+        self.serve_map(net)
+        return self.endpoint
+
+    def serve_map(self, net: Path) -> None:
+        """(Re)start the map service on ``net``; the other services keep running."""
+        if self.map_net == net and self.alive("map"):
+            return
+        self._stop("map")
+        self._start("map", "map", "serve", str(net), "--connect", self.endpoint)
+        self.map_net = net
+
+    def alive(self, name: str) -> bool:
+        proc = self.procs.get(name)
+        return proc is not None and proc.poll() is None
+
+    def dead(self) -> list[str]:
+        return [
+            f"{n} (exit {p.returncode}, log {self.logdir / (n + '.log')})"
+            for n, p in self.procs.items()
+            if p.poll() is not None
+        ]
+
+    def _stop(self, name: str, grace: float = 5.0) -> None:
+        proc = self.procs.pop(name, None)
+        if proc is None:
+            return
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+    def stop(self) -> None:
+        """Services first, the router last, so nobody loses its router while closing."""
+        for name in [n for n in self.procs if n != "router"] + ["router"]:
+            self._stop(name)
+
+    def __enter__(self) -> "Stack":
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.stop()

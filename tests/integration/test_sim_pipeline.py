@@ -1,0 +1,63 @@
+"""The real pipeline (router, map, prediction, decider, FSM as processes) in the closed loop."""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+SERVICE_CLIS = ("map", "prediction", "yield_decider", "fsm")
+missing = [s for s in SERVICE_CLIS if importlib.util.find_spec(f"giveway.services.{s}.cli") is None]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(bool(missing), reason=f"service CLIs not built yet: {missing}"),
+]
+
+
+def run(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "giveway.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+    )
+
+
+def test_demo_runs_the_pipeline_and_ends_with_a_verdict_and_a_png(tmp_path: Path):
+    done = run("demo", "--logs", str(tmp_path / "logs"), cwd=tmp_path, timeout=180)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "VERDICT" in done.stdout
+    assert "FSM - -> " in done.stdout  # the first behaviour state arrived from the FSM process
+    assert (tmp_path / "giveway-demo.png").stat().st_size > 10_000
+    assert "stale_steps=0" in done.stdout, done.stdout[-2000:]
+
+
+def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"{k}.json"
+        done = run(
+            "eval",
+            "--suite",
+            "left_turn",
+            "--episodes",
+            "1",
+            "--seed",
+            "1",
+            "--policy",
+            "giveway",
+            "--json",
+            str(out),
+            "--workdir",
+            str(tmp_path / f"w{k}"),
+            cwd=REPO,
+        )
+        assert done.returncode == 0, done.stderr[-3000:]
+        outs.append(json.loads(out.read_text()))
+    assert outs[0] == outs[1]
+    episode = outs[0]["policies"]["giveway"]["per_episode"][0]
+    assert episode["stale_steps"] == 0 and episode["steps"] > 100

@@ -1,0 +1,154 @@
+"""What the vectorised core's speed rests on: densifying, pair selection and the shared
+setup give what the per-point reference computes, the route frame memo is safe, and the
+decision stays a valid v1 message."""
+
+import numpy as np
+import pytest
+from giveway.schemas import decode, encode
+from giveway.schemas.v1 import YieldDecision
+from giveway.services.yield_decider import core, decision, reference, scenes
+from giveway.services.yield_decider.decision import DeciderState
+from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+
+from giveway.runtime.params import load_params
+
+P = load_params(DeciderParams, DEFAULT_PARAMS)
+
+
+def assert_same(a: YieldDecision, b: YieldDecision) -> None:
+    da, db = a.decision, b.decision
+    assert da.kind == db.kind
+    assert getattr(da, "yield_to", None) == getattr(db, "yield_to", None)
+    assert a.leader == b.leader
+    assert len(da.agents) == len(db.agents)
+    for x, y in zip(da.agents, db.agents, strict=True):
+        assert (x.track_id, x.verdict, x.mode_index) == (y.track_id, y.verdict, y.mode_index)
+        for name in ("ttc", "lateral_gap", "longitudinal_gap", "conflict_arc_length"):
+            u, v = getattr(x, name), getattr(y, name)
+            assert (u is None) == (v is None), (x.track_id, name)
+            if u is not None:
+                assert u == pytest.approx(v, abs=1e-6), (x.track_id, name)
+
+
+def varied(n: int, seed: int) -> scenes.Scene:
+    """The crowded scene with agents of random sizes, so the safety reach differs per mode."""
+    sc = scenes.crowded(n, seed)
+    rng = np.random.default_rng(seed + 1000)
+    sc.agents = [
+        a.model_copy(
+            update={
+                "object": a.object.model_copy(
+                    update={
+                        "length": float(rng.uniform(0.5, 12.0)),
+                        "width": float(rng.uniform(0.5, 2.6)),
+                    }
+                )
+            }
+        )
+        for a in sc.agents
+    ]
+    return sc
+
+
+@pytest.mark.parametrize("n, seed", [(5, 11), (15, 12), (25, 13), (30, 14), (30, 15)])
+def test_core_and_reference_agree_on_more_crowded_scenes(n: int, seed: int):
+    inputs = scenes.crowded(n, seed).inputs()
+    c, cs = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    r, rs = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
+    assert_same(c, r)
+    assert cs == rs
+
+
+@pytest.mark.parametrize("n, seed", [(20, 21), (30, 22)])
+def test_core_and_reference_agree_with_agents_of_every_size(n: int, seed: int):
+    inputs = varied(n, seed).inputs()
+    c, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    r, _ = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
+    assert_same(c, r)
+    assert {a.verdict for a in c.decision.agents} >= {"collision", "no_intersection"}
+
+
+def test_densify_inserts_the_points_the_reference_inserts():
+    rng = np.random.default_rng(3)
+    paths = []
+    for _ in range(12):
+        k = int(rng.integers(1, 9))
+        t = np.cumsum(rng.uniform(0.1, 0.5, k))
+        xy = np.cumsum(rng.normal(0.0, 3.0, (k, 2)), axis=0)
+        yaw = rng.uniform(-3.0, 3.0, k)
+        paths.append([(t[i], xy[i, 0], xy[i, 1], yaw[i], 1.0) for i in range(k)])
+    rows = np.array([p[:4] for path in paths for p in path]).T
+    run = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
+    got, src = core._densify(rows, run, 2.0)
+    dense = [reference._densify(path, 2.0, (0.0, 0.0)) for path in paths]
+    want = np.array([q for path in dense for q in path])
+    assert got.shape == (4, len(want))
+    np.testing.assert_allclose(got.T, want[:, :4], rtol=0.0, atol=1e-12)
+    # every inserted point starts from a raw point of its own path
+    assert np.array_equal(run[src], np.repeat(np.arange(len(paths)), [len(d) for d in dense]))
+
+
+def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_points():
+    inputs = scenes.crowded(40, 2).inputs()
+    frame = decision.cached_route_frame(inputs.route, P)
+    s_ego = decision.ego_on_route(frame, inputs.ego)
+    index = decision.map_index(inputs.lanes)
+    area = decision.find_area(frame, s_ego, inputs.stop_lines, index.lanes, P)
+    assert area is not None
+    objects = inputs.predictions.objects
+    paths = decision.agent_paths(area, objects, [False] * len(objects), index, inputs.stop_lines, P)
+    again = [p for p in paths if isinstance(p.points, np.ndarray)]
+    kept = [p for p in paths if not isinstance(p.points, np.ndarray)]
+    assert again and kept
+    for p in again:
+        assert abs(objects[p.agent].object.v) < P.slow_agent_threshold
+        pts = decision.point_list(p.points)
+        assert all(isinstance(q, tuple) and len(q) == 5 for q in pts)
+        assert pts[0][0] == 0.0 and pts[-1][0] == pytest.approx(P.reprediction_horizon)
+    for p in kept:
+        assert p.points is objects[p.agent].modes[p.mode].trajectory
+
+
+def test_route_frame_is_reused_for_the_same_route_only():
+    inputs = scenes.figure4().inputs()
+    a = decision.cached_route_frame(inputs.route, P)
+    assert decision.cached_route_frame(inputs.route, P) is a
+    other = inputs.route.model_copy()
+    b = decision.cached_route_frame(other, P)
+    assert b is not a
+    np.testing.assert_array_equal(a.xy, b.xy)
+    coarse = DeciderParams.model_validate({**P.model_dump(), "route_spacing": 2.0})
+    assert len(decision.cached_route_frame(other, coarse).s) < len(b.s)
+    with pytest.raises(ValueError):
+        a.xy[0, 0] = 1.0  # shared across cycles: nobody may write into it
+
+
+def test_the_route_frame_memo_changes_no_decision():
+    inputs = scenes.crowded(30, 5).inputs()
+    first, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    again, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)  # frame from the memo
+    fresh = scenes.crowded(30, 5).inputs()  # a new route object: frame rebuilt
+    rebuilt, _ = core.decide(fresh, DeciderState(), P, scenes.STAMP)
+    assert first == again == rebuilt
+
+
+@pytest.mark.parametrize("n", [0, 10, 60])
+def test_the_core_decision_is_a_valid_v1_message(n: int):
+    inputs = scenes.crowded(n, 7).inputs()
+    d, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    assert YieldDecision.model_validate(d.model_dump()) == d
+    assert decode(encode(d, seq=1, source="test"), YieldDecision) == d
+
+
+@pytest.mark.parametrize("speed", [0.0, 9.0])
+def test_core_and_reference_agree_when_every_agent_or_none_is_repredicted(speed: float):
+    sc = scenes.crowded(25, 31)
+    sc.agents = [
+        a.model_copy(update={"object": a.object.model_copy(update={"v": speed})})
+        for a in sc.agents
+    ]
+    inputs = sc.inputs()
+    c, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    r, _ = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
+    assert_same(c, r)
+    assert any(a.verdict != "route_follower" for a in c.decision.agents)

@@ -1,0 +1,174 @@
+"""Pure parts of the closed loop: pose conversion, speed commands, baselines, referee, routes, scenarios."""
+
+import math
+from pathlib import Path
+
+import pytest
+import sumolib
+
+from giveway.schemas.v1 import BehaviorState
+from giveway.sim import referee, scenarios
+from giveway.sim.episode import baseline_speed, center_pose, speed_command
+from giveway.sim.params import RefereeParams, load
+from giveway.sim.route import ego_route_message, lane_route
+
+
+def test_center_is_half_a_length_behind_the_front_bumper():
+    # SUMO angle 0 = heading north = yaw pi/2; the centre lies south of the front bumper.
+    x, y, yaw = center_pose((10.0, 20.0), 0.0, 4.0)
+    assert yaw == pytest.approx(math.pi / 2)
+    assert (x, y) == pytest.approx((10.0, 18.0))
+    x, y, yaw = center_pose((0.0, 0.0), 90.0, 5.0)  # heading east
+    assert yaw == pytest.approx(0.0, abs=1e-12)
+    assert (x, y) == pytest.approx((-2.5, 0.0), abs=1e-12)
+
+
+def _state(name, target, stop=None):
+    return BehaviorState(
+        stamp=1.0, state=name, target_speed=target, stop_distance=stop, since=0.0, reason="t"
+    )
+
+
+def test_speed_command_caps_a_stop_so_the_front_stays_behind_the_stop_point():
+    assert (
+        speed_command(_state("Forward", 8.0, 1.0), 4.0, 2.5, 0.5) == 8.0
+    )  # Follow/Forward gaps are no stops
+    capped = speed_command(_state("YieldStop", 8.0, 10.0), 4.0, 2.5, 0.5)
+    assert capped == pytest.approx(math.sqrt(2 * 2.5 * (10.0 - 2.0 - 0.5)))
+    assert speed_command(_state("YieldWait", 3.0, 2.0), 4.0, 2.5, 0.5) == 0.0
+    assert speed_command(_state("EmergencyStop", 5.0), 4.0, 2.5, 0.5) == 0.0
+
+
+def test_always_stop_brakes_for_the_line_waits_then_goes():
+    area = type("A", (), {"stop_s": 100.0, "incoming_lane": "in_0"})()
+    route = type("R", (), {"areas": [area]})()
+    waited: dict[str, float] = {}
+    args = dict(decel=2.5, wait_s=2.0, stopped_speed=0.1)
+    approach = baseline_speed(
+        "always-stop", 80.0, 13.9, route, waited, 10.0, 0.0, speed=10.0, **args
+    )
+    assert approach == pytest.approx(math.sqrt(2 * 2.5 * 20.0))
+    assert (
+        baseline_speed("always-stop", 99.8, 13.9, route, waited, 11.0, 0.0, speed=0.0, **args)
+        == 0.0
+    )
+    assert waited == {"in_0": 11.0}
+    assert (
+        baseline_speed("always-stop", 99.8, 13.9, route, waited, 12.0, 0.0, speed=0.0, **args)
+        == 0.0
+    )
+    assert (
+        baseline_speed("always-stop", 99.8, 13.9, route, waited, 13.1, 0.0, speed=0.0, **args)
+        == 13.9
+    )
+    assert baseline_speed("never-yield", 99.8, 13.9, route, {}, 0.0, 0.0, speed=0.0, **args) == 13.9
+
+
+def test_referee_reads_sumo_files_and_applies_its_thresholds(tmp_path: Path):
+    ssm = tmp_path / "a.ssm.xml"
+    ssm.write_text(
+        '<SSMLog><conflict begin="1" end="2" ego="ego" foe="a">'
+        '<minTTC time="1" value="1.2"/><maxDRAC time="1" value="2.0"/><PET time="NA" value="NA"/></conflict>'
+        '<conflict begin="3" end="4" ego="ego" foe="b">'
+        '<minTTC value="2.5"/><maxDRAC value="1.0"/><PET value="3.0"/></conflict>'
+        '<conflict begin="5" end="6" ego="ego" foe="c">'
+        '<minTTC value="NA"/><maxDRAC value="6.0"/><PET value="0.4"/></conflict></SSMLog>'
+    )
+    conflicts = referee.read_ssm(ssm)
+    assert [c.foe for c in conflicts] == ["a", "b", "c"]
+    assert conflicts[0].pet is None and conflicts[2].min_ttc is None
+    assert [c.foe for c in referee.serious(conflicts, RefereeParams())] == ["a", "c"]
+    col = tmp_path / "a.collision.xml"
+    col.write_text(
+        '<collisions><collision time="3" collider="x" victim="ego" type="junction"/>'
+        '<collision time="4" collider="x" victim="y" type="junction"/></collisions>'
+    )
+    assert [c["collider"] for c in referee.read_collisions(col, "ego")] == ["x"]
+    trip = tmp_path / "a.tripinfo.xml"
+    trip.write_text(
+        '<tripinfos><tripinfo id="ego" depart="10.0" arrival="-1" duration="55.0"/></tripinfos>'
+    )
+    assert referee.read_trip(trip, "ego") == {"depart": 10.0, "arrival": -1.0, "duration": 55.0}
+    assert referee.read_collisions(tmp_path / "missing.xml", "ego") == []
+
+
+def _other(vid, edge, lane, pos, length, speed, accel, leader=None):
+    return referee.Other(vid, edge, lane, pos, length, speed, accel, leader)
+
+
+def test_monitor_judges_disturbance_and_unnecessary_stops():
+    area = referee.Area("J", 100.0, 110.0, frozenset({"main"}), frozenset({":J_1_0"}), "minor")
+    m = referee.Monitor(RefereeParams(), [area], "ego")
+    # ego stops at the line while a priority car is 1 s away: justified
+    m.update(1.0, 95.0, 0.0, False, [_other("p", "main", "main_0", 90.0, 100.0, 10.0, 0.0)])
+    assert m.justified_stops == [1.0] and m.unnecessary_stops == []
+    m.update(1.1, 95.0, 5.0, False, [])
+    # stops again with the priority car 50 s away: unnecessary
+    m.update(2.0, 95.0, 0.0, False, [_other("p", "main", "main_0", 0.0, 100.0, 2.0, 0.0)])
+    assert m.unnecessary_stops == [2.0]
+    # ego inside the area: a priority car braking hard is disturbed, one behind ego on its own edge is not
+    m.update(
+        3.0,
+        105.0,
+        4.0,
+        False,
+        [
+            _other("p", "main", "main_0", 80.0, 100.0, 8.0, -4.0),
+            _other("q", "minor", "minor_0", 90.0, 100.0, 8.0, -5.0),
+        ],
+    )
+    assert list(m.disturbed) == ["p"]
+
+
+@pytest.fixture(scope="module")
+def roundabout(tmp_path_factory):
+    return scenarios.build("roundabout", tmp_path_factory.mktemp("work"), 7)
+
+
+def test_route_runs_incoming_internal_outgoing_with_a_yield_area(roundabout):
+    net = sumolib.net.readNet(str(roundabout.net), withInternal=True)
+    route = lane_route(net, ["in_S", "ring_SE", "ring_EN", "out_N"], "in_S_0")
+    assert route.lanes[0] == "in_S_0" and route.lanes[-1] == "out_N_0"
+    assert route.lanes[1].startswith(":rS_") and "ring_SE_0" in route.lanes
+    (area,) = route.areas  # only the roundabout entry gives way
+    assert area.incoming_lane == "in_S_0" and area.foe_edges == ("ring_WS",)
+    assert area.stop_s == pytest.approx(net.getLane("in_S_0").getLength())
+    msg = ego_route_message(net, route, 3.0)
+    assert msg.lane_ids[0] == "in_S_0" and set(msg.lane_ids) == set(route.lanes)
+    assert all(b >= a for a, b in zip(msg.arc_length, msg.arc_length[1:], strict=False))
+    assert msg.waypoints[0][:2] == pytest.approx(net.getLane("in_S_0").getShape()[0])
+
+
+def test_every_suite_scenario_builds_with_ego_on_a_yielding_approach(tmp_path: Path):
+    for name in scenarios.SUITES["standard"]:
+        sc = scenarios.build(name, tmp_path, 3)
+        again = scenarios.build(name, tmp_path, 3)
+        assert sc.routes.read_text() == again.routes.read_text()
+        assert scenarios.WARMUP <= sc.ego_depart <= scenarios.WARMUP + scenarios.MAX_EGO_SHIFT
+        assert scenarios.build(name, tmp_path, 4).routes.read_text() != sc.routes.read_text()
+        net = sumolib.net.readNet(str(sc.net), withInternal=True)
+        traffic = __import__("yaml").safe_load((scenarios.DATA / name / "traffic.yaml").read_text())
+        edges = traffic["ego"]["edges"]
+        route = lane_route(net, edges, f"{edges[0]}_{traffic['ego']['depart_lane']}")
+        assert route.areas, f"{name}: ego never gives way"
+        assert route.areas[0].foe_edges, f"{name}: no priority approach at ego's yield junction"
+
+
+def test_unknown_scenario_and_missing_ego_are_clear_errors(tmp_path: Path, roundabout):
+    with pytest.raises(KeyError, match="unknown scenario"):
+        scenarios.build("moon_base", tmp_path, 1)
+    routes = tmp_path / "r.rou.xml"
+    routes.write_text(
+        '<routes><vehicle id="car" depart="0"><route edges="in_S"/></vehicle></routes>'
+    )
+    with pytest.raises(ValueError, match="no <vehicle> or <trip> with id 'ego'"):
+        scenarios.from_files(roundabout.net, routes, "ego", tmp_path, 1)
+
+
+def test_sim_yaml_loads_and_rejects_unknown_keys(tmp_path: Path):
+    p = load()
+    assert p.bridge.step_length == 0.1 and "none" in p.noise
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bridge: {step_lenght: 0.2}\n")
+    with pytest.raises(ValueError, match="step_lenght"):
+        load(bad)
