@@ -59,7 +59,10 @@ def run(args: argparse.Namespace) -> int:
             try:
                 time.sleep(2.0)  # let the services open their sessions before the map is latched
                 pipe = run_pipeline(stack, n, rate=args.rate, seconds=args.seconds)
-                sizes = [pipe.sizes.get(h, 200) for h in HOPS]
+                silent = [h for h in HOPS if h not in pipe.sizes]
+                if silent:
+                    raise RuntimeError(f"nothing was published on {silent}: see the service logs in {logdir}")
+                sizes = [pipe.sizes[h] for h in HOPS]
                 floor = measure_floor(stack.endpoint, sizes, rate=args.rate, seconds=args.seconds)
             finally:
                 stack.close()

@@ -7,7 +7,6 @@ receives the behaviour state that answers each object list (matched by the
 """
 
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -20,38 +19,21 @@ from giveway.bench.scene import SyntheticScene
 from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import encode
 from giveway.schemas.v1 import BehaviorState
+from giveway.sim.stack import free_port, wait_for_port
 
 SERVICES = ("prediction", "decider", "fsm")
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def wait_for_endpoint(endpoint: str, timeout: float = 20.0) -> None:
-    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            with socket.create_connection((host, int(port)), timeout=0.2):
-                return
-        except OSError:
-            time.sleep(0.05)
-    raise TimeoutError(f"nothing listens on {endpoint}")
 
 
 class Stack:
     """A router and the three per-cycle services as child processes."""
 
     def __init__(self, logdir: str) -> None:
-        self.endpoint = free_endpoint()
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.procs: dict[str, subprocess.Popen] = {}
         self._logs = []
         os.makedirs(logdir, exist_ok=True)
         self._start("router", ["router", "--listen", self.endpoint], logdir)
-        wait_for_endpoint(self.endpoint)
+        wait_for_port(self.endpoint, self.procs["router"])
         for name in SERVICES:
             self._start(name, [name, "serve", "--connect", self.endpoint], logdir)
 
@@ -132,7 +114,7 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
 
     node.subscribe("behavior/state", on_state, ordered=False)
     raw_subs = [node.session.declare_subscriber(node.keys.stream(p), size_of(p))
-                for p in ("prediction/objects", "decision/yield")]
+                for p in ("prediction/objects", "decision/yield", "behavior/state")]
     try:
         pubs["map/lanes"].put(lanes)
         pubs["map/stop_lines"].put(stop_lines)
@@ -159,7 +141,6 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
         time.sleep(1.0)
         for sub in raw_subs:
             sub.undeclare()
-        sizes.setdefault("behavior/state", 200)
         with lock:
             latencies = [(arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in arrived_at]
         return RunResult(latencies, len(sent_at), sizes, rss, stack.peak_rss_mb())

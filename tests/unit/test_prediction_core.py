@@ -127,7 +127,9 @@ def test_no_map_predicts_constant_turn_rate_from_the_track():
     predictor.step([a], 0.0)
     mode = predictor.step([b], 0.1).agents[0].modes[0]
     assert mode.kind == "constant_velocity"
-    assert mode.trajectory[10, 3] == pytest.approx(0.05 + 0.5 * 1.0, abs=1e-9)  # 0.5 rad/s for 1 s
+    one_second = round(1.0 / predictor.params.time_step)
+    assert mode.trajectory[one_second, 0] == pytest.approx(1.0)
+    assert mode.trajectory[one_second, 3] == pytest.approx(0.05 + 0.5 * 1.0, abs=1e-9)  # 0.5 rad/s for 1 s
 
 
 def test_probabilities_sum_to_one_and_limits_hold():

@@ -4,6 +4,7 @@ import math
 
 import msgpack
 import pytest
+from pydantic import ValidationError
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -142,7 +143,7 @@ def test_mode_probabilities_must_sum_to_one():
 
 
 def test_messages_are_frozen():
-    with pytest.raises(Exception):
+    with pytest.raises(ValidationError):
         SAMPLES["EgoState"].speed = 3.0  # type: ignore[misc]
 
 

@@ -5,7 +5,6 @@ rising stamp, until SIGTERM. Argument: the router endpoint.
 """
 
 import sys
-import time
 
 from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import STREAMS
@@ -16,7 +15,7 @@ def main() -> None:
     node = Node("sample_publisher", RuntimeConfig(connect=[sys.argv[1]], diagnostics_period=0.2))
     by_schema = samples()
     publishers = {path: node.publisher(path) for path in STREAMS if path != "diagnostics"}
-    for path, pub in publishers.items():
+    for pub in publishers.values():
         if pub.stream.latched:
             pub.put(by_schema[pub.stream.schema])
     print("latched published", flush=True)
