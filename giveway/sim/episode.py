@@ -219,19 +219,17 @@ def center_pose(
     return front[0] - 0.5 * length * math.cos(yaw), front[1] - 0.5 * length * math.sin(yaw), yaw
 
 
-def speed_command(
-    state: BehaviorState, ego_length: float, stop_decel: float, margin: float
-) -> float:
-    """Target speed, capped so ego's front stops before the stop point.
+def speed_command(state: BehaviorState, stop_decel: float) -> float:
+    """Target speed, capped in the stopping states so ego stops by the stop point.
 
-    ``stop_distance`` is taken from ego's pose, its centre (as the decider measures it).
+    ``stop_distance`` is from ego's front bumper (the decider measures the line from it and
+    the FSM already keeps its margin), so nothing is added here.
     """
     v = state.target_speed
     if state.state == "EmergencyStop":
         return 0.0
     if state.state in STOPPING_STATES and state.stop_distance is not None:
-        d = state.stop_distance - 0.5 * ego_length - margin
-        v = min(v, math.sqrt(2.0 * stop_decel * max(0.0, d)))
+        v = min(v, math.sqrt(2.0 * stop_decel * max(0.0, state.stop_distance)))
     return v
 
 
@@ -440,7 +438,10 @@ class Episode:
                             f"({stats['stale']} steps), braking"
                         )
                 else:
-                    command = speed_command(answer, length, bp.stop_decel, bp.stop_margin)
+                    # the controller keeps the lane's limit, which no v1 stream carries to the FSM
+                    command = min(
+                        speed_command(answer, bp.stop_decel), traci.lane.getMaxSpeed(lane_id)
+                    )
                     if answer.state != last_state:
                         self.emit(
                             f"t={t:6.1f} s  FSM {last_state or '-'} -> {answer.state}: "

@@ -30,9 +30,6 @@ class BridgeParams(_Frozen):
     stop_decel: float = Field(
         2.5, gt=0.0, description="[m/s²] used to turn a stop distance into a speed cap"
     )
-    stop_margin: float = Field(
-        0.5, ge=0.0, description="[m] ego aims this far before a commanded stop point"
-    )
     speed_mode: int = Field(
         39,
         ge=0,

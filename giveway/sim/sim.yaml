@@ -5,7 +5,6 @@ bridge:
   startup_timeout: 60.0     # [s] map loading and process start-up on a busy 2-core machine
   stale_brake_decel: 4.0    # [m/s²] firm but below SUMO's emergency decel: fail safe without an emergency
   stop_decel: 2.5           # [m/s²] comfortable braking (same as the baselines')
-  stop_margin: 0.5          # [m] stop just before the line, not on it
   speed_mode: 39            # safe speed + accel + decel limits (1+2+4), right of way off (bit 3 clear, bit 5 set)
   max_episode_s: 180.0      # [s] above referee.deadlock_s so a deadlock is judged, not cut short
   fov_range: 150.0          # [m] a typical lidar/radar range

@@ -13,6 +13,11 @@ import time
 from pathlib import Path
 
 SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", "fsm"))
+# The FSM's defaults suit a 30 km/h yield area and no v1 stream carries lane limits to it;
+# the scenarios are 50 km/h (and faster) roads, and the bridge caps ego at each lane's limit,
+# so in the closed loop ego cruises at the urban limit with a brisker (still comfortable,
+# below ISO 15622's 2 m/s²) acceleration, as SUMO's own driver does.
+SERVICE_SETTINGS = {"fsm": ("--set", "cruise_speed=13.89", "--set", "max_accel=1.5")}
 
 
 def free_port() -> int:
@@ -65,7 +70,7 @@ class Stack:
         router = self._start("router", "router", "--listen", self.endpoint)
         wait_for_port(self.endpoint, router)
         for name, _ in SERVICES:
-            self._start(name, name, "serve", "--connect", self.endpoint)
+            self._start(name, name, "serve", "--connect", self.endpoint, *SERVICE_SETTINGS.get(name, ()))
         self.serve_map(net)
         return self.endpoint
 

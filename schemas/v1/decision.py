@@ -52,18 +52,24 @@ class NoYieldArea(_WithAgents):
     horizon: NonNegMeters = Field(description="[m] searched along ego's route")
 
 
+DISTANCE_TO_STOP_LINE = (
+    "[m] along ego's route from ego's FRONT bumper (EgoState.pose is the centre) to the line,"
+    " negative once the front is past it"
+)
+
+
 class Clear(_WithAgents):
     kind: Literal["clear"] = "clear"
     stop_line: Identifier
     stop_line_kind: StopLineKind = "yield"
-    distance_to_stop_line: Finite = Field(description="[m] along ego's route, negative once past it")
+    distance_to_stop_line: Finite = Field(description=DISTANCE_TO_STOP_LINE)
 
 
 class Yield(_WithAgents):
     kind: Literal["yield"] = "yield"
     stop_line: Identifier
     stop_line_kind: StopLineKind = "yield"
-    distance_to_stop_line: Finite
+    distance_to_stop_line: Finite = Field(description=DISTANCE_TO_STOP_LINE)
     yield_to: Annotated[list[int], Field(max_length=MAX_AGENTS)] = Field(description="track ids ego yields to")
     min_ttc: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = None
     held: bool = Field(default=False, description="no collision now, still yielding for the clear-hold time")
@@ -76,7 +82,7 @@ class Committed(_WithAgents):
     kind: Literal["committed"] = "committed"
     stop_line: Identifier
     stop_line_kind: StopLineKind = "yield"
-    distance_to_stop_line: Finite
+    distance_to_stop_line: Finite = Field(description=DISTANCE_TO_STOP_LINE)
     pass_judge_distance: NonNegMeters = Field(description="[m] v²/(2a) + v·t_delay")
 
 
@@ -85,7 +91,7 @@ class FailSafe(_WithAgents):
     reason: Annotated[str, Field(min_length=1, max_length=500)]
     missing_inputs: Annotated[list[Identifier], Field(max_length=16)] = []
     stop_line: Identifier | None = None
-    distance_to_stop_line: Finite | None = None
+    distance_to_stop_line: Finite | None = Field(default=None, description=DISTANCE_TO_STOP_LINE)
 
 
 DecisionVariant = Annotated[NoYieldArea | Clear | Yield | Committed | FailSafe, Field(discriminator="kind")]

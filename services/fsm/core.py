@@ -47,7 +47,7 @@ class Decision:
     stop_line: str | None = None
     # None: not stated (FailSafe), keep what is known of the line
     stop_line_kind: str | None = "yield"
-    distance_to_stop_line: float | None = None  # [m] along ego's route, negative once past
+    distance_to_stop_line: float | None = None  # [m] ego's front bumper to the line along its route, negative once past
     reason: str = ""
     yield_to: tuple[int, ...] = ()
     leader: Leader | None = None
@@ -140,6 +140,7 @@ class _Step:
         self.leader = d.leader if d is not None else None
 
         self.situation, self.why = _classify(inputs)
+        self.committed = d is not None and d.kind == "committed" and inputs.ego_speed is not None
         if self.situation == "clear":
             self.clear_since = state.clear_since if state.clear_since is not None else now
         else:
@@ -152,6 +153,10 @@ class _Step:
 
     @property
     def hold_ok(self) -> bool:
+        # A committed ego (past the pass-judge line, or with its front in the conflict area)
+        # must clear the area now: waiting out the hold there is what blocks the junction.
+        if self.committed:
+            return True
         return (
             self.clear_since is not None and self.now - self.clear_since >= self.p.clear_hold - 1e-9
         )

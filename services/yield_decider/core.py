@@ -146,8 +146,8 @@ class _Chunks:
 
 
 def _firsts(a: np.ndarray) -> np.ndarray:
-    """Where each run of equal values of ``a`` starts."""
-    return np.nonzero(np.concatenate(([True], a[1:] != a[:-1])))[0]
+    """Where each run of equal values of ``a`` starts (none for an empty ``a``)."""
+    return np.nonzero(np.concatenate(([len(a) > 0], a[1:] != a[:-1])))[0]
 
 
 def _flatten(paths: Sequence[Path], origin: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -276,24 +276,27 @@ def check_paths(
         return results
     lon_gap, lat_gap, path_of = lon_gap[box], lat_gap[box], path_of[box]
     s_n = s_w[n[box]]
-    ttc = np.abs((s_n - ego.s) / ego.speed - pt[q[box]])
-    hit = ttc < params.time_threshold
-    # Every colliding pair has a smaller TTC than every other pair in the box, so the
-    # reported pair of a mode is its in-box pair of least TTC (the first of equal ones),
-    # and a mode collides when that pair does. A mode's pairs are consecutive.
+    lag = pt[q[box]] - (s_n - ego.s) / ego.speed  # > 0: the agent gets there after ego
+    ttc = np.abs(lag)
+    hit = (lag < params.time_threshold) & (lag > -params.lead_time_threshold)
+    # A mode collides when any of its pairs does; the reported pair is its colliding pair
+    # of least TTC, else its in-box pair of least TTC (the first of equal ones). A mode's
+    # pairs are consecutive.
     start = _firsts(path_of)
     size = np.diff(np.append(start, len(path_of)))
-    least = np.minimum.reduceat(ttc, start)
-    tied = np.nonzero(ttc == np.repeat(least, size))[0]
+    hit_any = np.logical_or.reduceat(hit, start)
+    kind = np.where(np.repeat(hit_any, size), hit, True)  # pairs of the reported kind
+    least = np.minimum.reduceat(np.where(kind, ttc, np.inf), start)
+    tied = np.nonzero(kind & (ttc == np.repeat(least, size)))[0]
     lead = tied[_firsts(path_of[tied])]
     # the conflict starts at the least arc length of the pairs of the reported kind
-    counted = np.where(hit | ~np.repeat(hit[lead], size), s_n, np.inf)
+    counted = np.where(kind, s_n, np.inf)
     min_s = np.zeros(len(paths))
     min_s[path_of[start]] = np.minimum.reduceat(counted, start)
     boxed = path_of[lead]
     for p, c, t, lat, lon, cs in zip(
         boxed.tolist(),
-        hit[lead].tolist(),
+        hit_any.tolist(),
         ttc[lead].tolist(),
         lat_gap[lead].tolist(),
         lon_gap[lead].tolist(),

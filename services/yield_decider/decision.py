@@ -6,6 +6,7 @@ filter 1 (route followers) and in filter 2 plus the collision check on agent pat
 plug into :func:`decide_with`.
 """
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -78,7 +79,7 @@ class Area:
     stop_line: StopLine
     s_stop: float  # [m] along the route
     s_end: float  # [m] end of the conflict zone along the route
-    distance: float  # [m] stop line minus ego, negative once past
+    distance: float  # [m] ego's front bumper to the stop line, negative once past
     lanes_before: frozenset[str]  # route lanes up to the stop line
 
 
@@ -125,6 +126,8 @@ class EgoView:
     length: float
     width: float
 
+
+_OUT_OF_RANGE = FollowerResult(False, None, math.nan, -math.inf)
 
 FollowerFn = Callable[[RouteFrame, Sequence[PredictedObject], DeciderParams], list[FollowerResult]]
 PathFn = Callable[[RouteFrame, EgoView, Area, Sequence[Path], DeciderParams], list[PathResult]]
@@ -193,9 +196,51 @@ def cached_route_frame(route: EgoRoute, params: DeciderParams) -> RouteFrame:
     return frame
 
 
-def ego_on_route(frame: RouteFrame, ego: EgoState) -> float:
+def ego_on_route(frame: RouteFrame, ego: EgoState) -> tuple[float, float]:
+    """Ego's arc length [m] along the route and its distance [m] from it (nan or inf for a
+    pose so far away that the arithmetic overflows)."""
     p = np.array([[ego.pose.x - frame.origin[0], ego.pose.y - frame.origin[1]]])
-    return float(geometry.project(p, frame.xy).arc_length[0])
+    if not math.hypot(p[0, 0], p[0, 1]) < 1e12:
+        return 0.0, math.inf
+    with np.errstate(all="ignore"):
+        proj = geometry.project(p, frame.xy)
+    return float(proj.arc_length[0]), float(proj.distance[0])
+
+
+def bounded(
+    trajectories: Sequence[Sequence[Point]], ego: EgoState, params: DeciderParams
+) -> list[int]:
+    """How many leading points of each trajectory the check uses: the path ends before its
+    first point further than ``agent_range`` from ego, before a step faster than
+    ``max_agent_speed`` (or back in time), and where it grows longer than ``max_path_length``.
+    Without this, a valid message with points 1e15 m apart would be densified to one point
+    per ``path_spacing``."""
+    lens = [len(t) for t in trajectories]
+    n = sum(lens)
+    if n == 0:
+        return lens
+    chain = itertools.chain.from_iterable
+    pts = np.fromiter(chain(chain(trajectories)), dtype=float, count=n * 5).reshape(n, 5)
+    starts = np.cumsum(lens) - lens
+    with np.errstate(all="ignore"):
+        bad = ~(np.hypot(pts[:, 1] - ego.pose.x, pts[:, 2] - ego.pose.y) <= params.agent_range)
+        step = np.hypot(np.diff(pts[:, 1]), np.diff(pts[:, 2]))
+        dt = np.diff(pts[:, 0])
+        fast = ~((dt >= 0.0) & (step <= params.max_agent_speed * dt + 1.0))
+        step = np.where(fast, 0.0, step)
+        first = np.zeros(n, dtype=bool)
+        first[starts[np.array(lens) > 0]] = True
+        fast = np.concatenate(([False], fast)) & ~first
+        step = np.concatenate(([0.0], step))
+        step[first] = 0.0
+        travelled = np.cumsum(step)
+        travelled -= np.repeat(travelled[starts], lens)
+        bad |= fast | ~(travelled <= params.max_path_length)
+    out = []
+    for k0, m in zip(starts.tolist(), lens, strict=True):
+        hits = np.flatnonzero(bad[k0 : k0 + m])
+        out.append(int(hits[0]) if len(hits) else m)
+    return out
 
 
 def find_area(
@@ -204,8 +249,11 @@ def find_area(
     stop_lines: StopLines,
     lanes: dict[str, Lane],
     params: DeciderParams,
+    front: float = 0.0,
 ) -> Area | None:
-    """The first give-way stop line on the route within the horizon whose conflict zone ego is not past."""
+    """The first give-way stop line on the route within the horizon whose conflict zone ego's
+    centre ``s_ego`` is not past; ``distance`` is from ego's front bumper, ``front`` [m] ahead
+    of the centre, to the line."""
     kinds = set(params.yield_kinds)
     best: Area | None = None
     ids = frame.lane_ids
@@ -227,7 +275,7 @@ def find_area(
             junction_end = float(frame.s[j])
             j += 1
         s_end = s_stop + max(params.conflict_zone_length, junction_end - s_stop)
-        distance = s_stop - s_ego
+        distance = s_stop - s_ego - front
         if distance > params.planning_horizon or s_ego > s_end:
             continue
         if best is None or s_stop < best.s_stop:
@@ -303,6 +351,7 @@ def map_index(msg: MapLanes) -> MapIndex:
 
 def agent_paths(
     area: Area,
+    ego: EgoState,
     objects: Sequence[PredictedObject],
     skip: Sequence[bool],
     index: "MapIndex",
@@ -320,6 +369,8 @@ def agent_paths(
         and not _waiting_at_own_line(obj, give_way_lanes, params)
         for i, obj in enumerate(objects)
     ]
+    for i in _blocked_by_ego(objects, slow, ego, params):
+        slow[i] = False
     slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> agents
     for i, obj in enumerate(objects):
         if slow[i]:
@@ -331,6 +382,10 @@ def agent_paths(
     for key, agents in slow_modes.items():
         pts = _repredict([objects[i].object for i in agents], key, index, params)
         again.update(((i, key), p) for i, p in zip(agents, pts, strict=True))
+    received = [
+        mode.trajectory for i, obj in enumerate(objects) if not skip[i] and not slow[i] for mode in obj.modes
+    ]
+    keep = iter(bounded(received, ego, params))
     before = area.lanes_before
     out = []
     for i, obj in enumerate(objects):
@@ -339,7 +394,13 @@ def agent_paths(
         length, width = obj.object.length, obj.object.width
         for j, mode in enumerate(obj.modes):
             lanes = mode.lane_ids
-            points = again[i, tuple(lanes)] if slow[i] else mode.trajectory
+            if slow[i]:
+                points = again[i, tuple(lanes)]
+            else:
+                k = next(keep)
+                points = mode.trajectory if k == len(mode.trajectory) else mode.trajectory[:k]
+                if k == 0:
+                    continue  # nothing of this mode lies within reach: it meets nothing
             joins = not lanes or not before.isdisjoint(lanes)
             out.append(Path(i, j, points, joins, length, width))
     return out
@@ -367,6 +428,53 @@ def _waiting_at_own_line(
         ):
             return True
     return False
+
+
+def _box_points(x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:
+    """Centre, corners and edge midpoints of a box, (9, 2)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    f = np.array([-0.5, 0.0, 0.5])[:, None] * length
+    lat = np.array([-0.5, 0.0, 0.5])[None, :] * width
+    fx, lx = np.broadcast_arrays(f, lat)
+    return np.stack((x + fx.ravel() * c - lx.ravel() * s, y + fx.ravel() * s + lx.ravel() * c), 1)
+
+
+def _blocked_by_ego(
+    objects: Sequence[PredictedObject], slow: Sequence[bool], ego: EgoState, params: DeciderParams
+) -> list[int]:
+    """Slow agents that stand because ego, or a vehicle standing for ego, is in their way:
+    ego's body, or the one of such an agent, lies in the agent's corridor (its width plus
+    ``blocked_lateral_margin`` to each side) less than ``blocked_distance`` ahead of its
+    front. Re-predicting them at lane speed would drive them through ego, and ego, waiting
+    for them, would wait for ever; they keep their own (stopped) prediction."""
+    if params.blocked_distance <= 0.0:
+        return []
+    cand = [i for i, k in enumerate(slow) if k]
+    if not cand:
+        return []
+    d = ego.dimensions
+    boxes = [_box_points(ego.pose.x, ego.pose.y, ego.pose.yaw, d.length, d.width)]
+    blocked: list[int] = []
+    grew = True
+    while grew and cand:
+        grew = False
+        pts = np.concatenate(boxes)
+        for i in list(cand):
+            o = objects[i].object
+            c, s = math.cos(o.yaw), math.sin(o.yaw)
+            dx, dy = pts[:, 0] - o.x, pts[:, 1] - o.y
+            ahead = dx * c + dy * s - o.length / 2.0
+            side = np.abs(dy * c - dx * s)
+            if np.any(
+                (ahead > 0.0)
+                & (ahead < params.blocked_distance)
+                & (side < o.width / 2.0 + params.blocked_lateral_margin)
+            ):
+                blocked.append(i)
+                cand.remove(i)
+                boxes.append(_box_points(o.x, o.y, o.yaw, o.length, o.width))
+                grew = True
+    return blocked
 
 
 def _repredict(
@@ -426,11 +534,22 @@ def decide_with(
     index = map_index(lanes_msg)
     lanes = index.lanes
     frame = cached_route_frame(route, params)
-    s_ego = ego_on_route(frame, ego)
+    s_ego, offset = ego_on_route(frame, ego)
+    if not offset <= params.max_route_offset:
+        reason = f"ego is {offset:.3g} m from its route (limit {params.max_route_offset} m)"
+        return _wrap(preds, FailSafe(reason=reason, missing_inputs=[]), None), replace(
+            state, last_kind="fail_safe"
+        )
     objects = preds.objects
-    f1 = followers_fn(frame, objects, params)
+    # agents out of range are neither followers nor checked: their poses may overflow
+    near = [
+        math.hypot(o.object.x - ego.pose.x, o.object.y - ego.pose.y) <= params.agent_range
+        for o in objects
+    ]
+    near_f1 = iter(followers_fn(frame, [o for o, k in zip(objects, near, strict=True) if k], params))
+    f1 = [next(near_f1) if k else _OUT_OF_RANGE for k in near]
     leader = _leader(objects, f1, s_ego, ego)
-    area = find_area(frame, s_ego, stop_lines, lanes, params)
+    area = find_area(frame, s_ego, stop_lines, lanes, params, ego.dimensions.length / 2.0)
     if area is None:
         agents = [_verdict(objects[i], r, "route_follower") for i, r in enumerate(f1) if r.follower]
         variant = NoYieldArea(horizon=params.planning_horizon, agents=agents)
@@ -445,7 +564,8 @@ def decide_with(
         length=ego.dimensions.length,
         width=ego.dimensions.width,
     )
-    paths = agent_paths(area, objects, [r.follower for r in f1], index, stop_lines, params)
+    skip = [r.follower or not k for r, k in zip(f1, near, strict=True)]
+    paths = agent_paths(area, ego, objects, skip, index, stop_lines, params)
     results = paths_fn(frame, view, area, paths, params)
     by_agent: dict[int, list[tuple[Path, PathResult]]] = {}
     for p, r in zip(paths, results, strict=True):
@@ -453,7 +573,7 @@ def decide_with(
     agents = [
         _verdict(obj, f1[i], "route_follower")
         if f1[i].follower
-        else _aggregate(obj, f1[i], by_agent.get(i, []))
+        else _aggregate(obj, f1[i], by_agent.get(i, []), params.min_mode_probability)
         for i, obj in enumerate(objects)
     ]
     variant, state = _choose(area, agents, objects, ego, state, params, now)
@@ -500,10 +620,19 @@ def _verdict(
 
 
 def _aggregate(
-    obj: PredictedObject, f1: FollowerResult, modes: list[tuple[Path, PathResult]]
+    obj: PredictedObject,
+    f1: FollowerResult,
+    modes: list[tuple[Path, PathResult]],
+    min_probability: float,
 ) -> AgentVerdict:
-    """One verdict per agent over all of its modes (paper 4.2.2: every mode counts, not only the likeliest)."""
-    colliding = [(r.ttc, p.mode, r) for p, r in modes if r.collision]
+    """One verdict per agent over all of its modes (paper 4.2.2: every mode counts, not only
+    the likeliest), except that a colliding mode less likely than ``min_probability`` is
+    reported as no conflict."""
+    colliding = [
+        (r.ttc, p.mode, r)
+        for p, r in modes
+        if r.collision and obj.modes[p.mode].probability >= min_probability
+    ]
     if colliding:
         _, j, r = min(colliding, key=lambda c: (c[0], c[1]))
         return _verdict(obj, f1, "collision", j, r)
@@ -565,8 +694,20 @@ def _choose(
         and area.distance < pj
     ):
         committed = True
-    if committed:
-        emergency = [a for a in colliders if a.ttc is not None and a.ttc < params.emergency_ttc]
+    # Ego's front is in the conflict area: stopping there blocks the priority traffic that
+    # ego would then wait for; the way out is through.
+    if params.pass_judge_enabled and area.distance < 0.0:
+        committed = True
+    # A committed ego that came to a stop before the line (an emergency stop, a leader) can
+    # wait there again: until it moves it decides as if not committed (the latch stays).
+    standing = area.distance > 0.0 and ego.speed < params.committed_min_speed
+    if committed and not standing:
+        # an emergency stop only where it still ends before the line, never inside the area
+        v = max(ego.speed, 0.0)
+        can_stop = area.distance > v * v / (2.0 * params.emergency_deceleration)
+        emergency = [
+            a for a in colliders if can_stop and a.ttc is not None and a.ttc < params.emergency_ttc
+        ]
         if emergency:
             ids = [a.track_id for a in emergency]
             variant = Yield(
@@ -585,6 +726,7 @@ def _choose(
             )
         variant = Committed(**common, pass_judge_distance=pj)
         return variant, replace(state, committed=True, last_kind=variant.kind)
+    state = replace(state, committed=committed)
     if colliders:
         reason = (
             f"yield to {_ids(yield_to)}: min TTC {min_ttc:.2f} s < {params.time_threshold} s inside the safety box"

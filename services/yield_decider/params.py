@@ -37,6 +37,32 @@ class DeciderParams(BaseModel):
         le=10.0,
         description="[m] predicted trajectories are densified to at most this point spacing",
     )
+    agent_range: float = Field(
+        gt=0.0,
+        le=5000.0,
+        description=(
+            "[m] trajectory points further than this from ego end the path there"
+            " (agents further away are not checked)"
+        ),
+    )
+    max_path_length: float = Field(
+        gt=0.0,
+        le=10000.0,
+        description="[m] a received trajectory is cut where its length from the first point exceeds this",
+    )
+    max_agent_speed: float = Field(
+        gt=0.0,
+        le=200.0,
+        description=(
+            "[m/s] a trajectory step faster than this (plus 1 m) is physically impossible:"
+            " the path ends before it"
+        ),
+    )
+    max_route_offset: float = Field(
+        gt=0.0,
+        le=1000.0,
+        description="[m] ego further than this from its own route: fail safe",
+    )
     # -- filter 1: route followers (paper 4.2.1) ----------------------------------
     lane_assignment_threshold: float = Field(
         gt=0.0, le=20.0, description="[m] |b| of eq. (1) below this (and small Δθ): route follower"
@@ -66,6 +92,14 @@ class DeciderParams(BaseModel):
         le=30.0,
         description="[s] t_thresh: TTC below this inside the safety box is a collision",
     )
+    lead_time_threshold: float = Field(
+        gt=0.0,
+        le=30.0,
+        description=(
+            "[s] an agent in the safety box more than this BEFORE ego gets there has left"
+            " it when ego arrives: no collision (time_threshold applies when it comes after)"
+        ),
+    )
     lateral_safety: float = Field(
         ge=0.0, le=5.0, description="[m] lat_safety: box width w + 2·lat_safety"
     )
@@ -92,6 +126,27 @@ class DeciderParams(BaseModel):
         le=100.0,
         description="[m] a slow agent this close to a give-way line of its own lane keeps its own prediction (0: off)",
     )
+    blocked_distance: float = Field(
+        ge=0.0,
+        le=100.0,
+        description=(
+            "[m] a slow agent with ego (or an agent standing for ego) less than this ahead"
+            " in its corridor keeps its own prediction (0: off)"
+        ),
+    )
+    blocked_lateral_margin: float = Field(
+        ge=0.0,
+        le=5.0,
+        description="[m] added to each side of a slow agent's width for its corridor",
+    )
+    min_mode_probability: float = Field(
+        ge=0.0,
+        le=1.0,
+        description=(
+            "probability below which a colliding mode is reported (no_conflict) but not"
+            " yielded to (0: every mode counts)"
+        ),
+    )
     reprediction_horizon: float = Field(
         gt=0.0, le=30.0, description="[s] length of a slow agent's re-predicted path"
     )
@@ -114,6 +169,22 @@ class DeciderParams(BaseModel):
         ge=0.0,
         le=10.0,
         description="[s] a collision with TTC below this yields even when committed",
+    )
+    committed_min_speed: float = Field(
+        ge=0.0,
+        le=10.0,
+        description=(
+            "[m/s] a committed ego slower than this with its front before the line decides"
+            " as if not committed (it can wait there)"
+        ),
+    )
+    emergency_deceleration: float = Field(
+        gt=0.0,
+        le=15.0,
+        description=(
+            "[m/s²] a committed ego yields in an emergency only if braking at this stops"
+            " its front before the line"
+        ),
     )
     right_of_way_check: bool = Field(
         description="cross-check VOIs against StopLine.right_of_way_lanes (reported in the reason)"
@@ -141,8 +212,8 @@ class DeciderParams(BaseModel):
             raise ValueError(
                 "yield_kinds must not contain traffic_light: a signalised line is no give-way area"
             )
-        if self.emergency_ttc > self.time_threshold:
-            raise ValueError("emergency_ttc must not exceed time_threshold")
+        if self.emergency_ttc > min(self.time_threshold, self.lead_time_threshold):
+            raise ValueError("emergency_ttc must not exceed time_threshold nor lead_time_threshold")
         return self
 
     @property

@@ -151,8 +151,9 @@ def check_paths(
                 lat_gap = abs(lat) - (half_w + sp * al + cp * aw)
                 if not (lon_gap < 0.0 and lat_gap < 0.0):
                     continue
-                ttc = abs((s_all[k] - ego.s) / ego.speed - t)
-                if ttc < params.time_threshold:
+                lag = t - (s_all[k] - ego.s) / ego.speed  # > 0: the agent gets there after ego
+                ttc = abs(lag)
+                if -params.lead_time_threshold < lag < params.time_threshold:
                     hit_s = min(hit_s, s_all[k])
                     if hit_best is None or ttc < hit_best[0]:
                         hit_best = (ttc, lat_gap, lon_gap)

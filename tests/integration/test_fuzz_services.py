@@ -663,15 +663,6 @@ def test_decider_rejects_every_bad_input_and_never_decides_from_it(router, proce
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "decider bug: valid PredictedObjects whose trajectory points lie far apart make "
-        "core._densify allocate one point per path_spacing (1e7 m: 2-5 s, 0.5-0.8 GB; 1e15 m: "
-        "MemoryError; 1e300: negative repeats); an ego pose near "
-        "1e300 fails route_frame ('fewer than two distinct waypoints'); each ends in decide_failed"
-    ),
-)
 def test_decider_decides_on_every_valid_prediction_with_extreme_values(router, processes, observer):
     svc = start(processes, router, observer, "decider", "yield_decider", "decision/yield")
     feeds = Feeds(observer)

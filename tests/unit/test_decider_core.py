@@ -47,8 +47,9 @@ def test_figure4_filters_a1_and_a2_and_yields_to_a3():
     assert a3.mode_kind == "forward" and a3.probability == pytest.approx(0.7)
     # the decision copies the prediction's stamps
     assert d.stamp == NOW and d.source_stamp == NOW and d.source_seq == 7
+    # from ego's front bumper: 29 m centre to line minus half of ego's 4.5 m
     assert d.decision.stop_line == "sl_0" and d.decision.distance_to_stop_line == pytest.approx(
-        29.0, abs=0.01
+        29.0 - 2.25, abs=0.01
     )
 
 
@@ -85,9 +86,45 @@ def test_figure5_collision_found_before_the_lanes_intersection_point():
 def test_figure4_collision_needs_both_ttc_and_box():
     sc = scenes.figure4()
     sc.agents = [sc.agents[2]]
-    d, _ = decide(sc.inputs(), with_params(time_threshold=0.01, emergency_ttc=0.0))
+    d, _ = decide(
+        sc.inputs(),
+        with_params(time_threshold=0.01, lead_time_threshold=0.01, emergency_ttc=0.0),
+    )
     assert d.decision.kind == "clear"
     assert agent(d, 3).verdict == "no_conflict" and agent(d, 3).ttc >= 0.01
+
+
+def test_an_agent_crossing_well_before_ego_gets_there_is_no_collision():
+    # Eq. 5's window made asymmetric: an agent at most time_threshold AFTER ego collides,
+    # one more than lead_time_threshold BEFORE ego has left the box when ego arrives.
+    from giveway.services.yield_decider import reference
+
+    sc = scenes.figure4()
+    a3 = sc.agents[2]
+    symmetric = with_params(lead_time_threshold=P.time_threshold)  # eq. 5 as in the paper
+    lead = 1.5
+    asym = with_params(lead_time_threshold=lead)
+
+    def verdict(fn, dt: float, params: DeciderParams):
+        modes = [
+            m.model_copy(update={"trajectory": [(t + dt, *rest) for t, *rest in m.trajectory]})
+            for m in a3.modes
+        ]
+        sc.agents = [a3.model_copy(update={"modes": modes})]
+        return agent(fn(sc.inputs(), DeciderState(), params, NOW)[0], 3)
+
+    gone = []
+    for dt in [k * 0.25 for k in range(-24, 25)]:
+        c, r = verdict(core.decide, dt, asym), verdict(reference.decide, dt, asym)
+        assert (c.verdict, c.ttc) == (r.verdict, pytest.approx(r.ttc)), dt
+        sym = verdict(core.decide, dt, symmetric)
+        if c.verdict == "collision":
+            assert sym.verdict == "collision"
+        elif sym.verdict == "collision":
+            gone.append((dt, sym.ttc))
+    # shifting the agent earlier (dt < 0) is what makes it pass before ego
+    assert gone and all(dt < 0 for dt, _ in gone)
+    assert all(ttc >= lead - 1e-9 for _, ttc in gone)
 
 
 def test_roundabout_entry_yields_to_ring_traffic_and_cross_checks_the_map():
@@ -180,7 +217,7 @@ def test_area_stays_active_inside_the_junction_until_past_the_conflict_zone():
     params = with_params(pass_judge_enabled=False)
     d, _ = decide(sc.inputs(), params)
     assert d.decision.kind == "yield" and d.decision.distance_to_stop_line == pytest.approx(
-        -3.0, abs=0.01
+        -3.0 - 2.25, abs=0.01
     )
     sc.ego = scenes.ego_at([sc.lanes["out_2"]], (1.75, 30.0), 5.0)
     d, _ = decide(sc.inputs(), params)
@@ -206,16 +243,19 @@ def test_hold_clear_hysteresis():
 
 def test_pass_judge_line_commits_but_emergency_still_yields():
     sc = scenes.figure4()
-    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -10.0), 8.0)  # 4 m before the line at 8 m/s
+    # front 6 m before the line at 8 m/s: past the pass-judge line, but an emergency stop
+    # (8²/(2·6) = 5.3 m) still ends before it
+    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 8.0)
     sc.agents = sc.agents[:2]
     d, state = decide(sc.inputs())
     assert d.decision.kind == "committed"
+    assert d.decision.distance_to_stop_line == pytest.approx(6.0, abs=0.01)
     assert d.decision.pass_judge_distance == pytest.approx(P.pass_judge_distance(8.0))
     assert state.committed
     # A3 arriving at the same time: emergency, even though committed
     sc.agents = [
         *sc.agents,
-        scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-4.0, -1.75), 10.0),
+        scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-12.0, -1.75), 10.0),
     ]
     sc.ego = sc.ego.model_copy(update={"stamp": NOW + 0.1})
     d, state = decide(sc.inputs(NOW + 0.1), state=state, now=NOW + 0.1)
@@ -225,6 +265,39 @@ def test_pass_judge_line_commits_but_emergency_still_yields():
     sc.agents = sc.agents[:2]
     d, _ = decide(sc.inputs(), with_params(pass_judge_enabled=False))
     assert d.decision.kind == "clear"
+
+
+def test_committed_ego_that_can_no_longer_stop_before_the_line_keeps_going():
+    # Front 1.75 m before the line at 8 m/s: an emergency stop would end 3.6 m inside the
+    # conflict area, blocking the traffic ego yields to. Committed, the way out is through.
+    sc = scenes.figure4()
+    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -10.0), 8.0)
+    sc.agents = sc.agents[:2]
+    d, state = decide(sc.inputs())
+    assert d.decision.kind == "committed"
+    sc.agents = [
+        *sc.agents,
+        scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-4.0, -1.75), 10.0),
+    ]
+    sc.ego = sc.ego.model_copy(update={"stamp": NOW + 0.1})
+    d, state = decide(sc.inputs(NOW + 0.1), state=state, now=NOW + 0.1)
+    assert d.decision.kind == "committed" and state.committed
+    assert agent(d, 3).verdict == "collision"  # still reported
+
+
+def test_front_inside_the_conflict_area_commits_even_after_a_yield():
+    sc = scenes.figure4()
+    d, state = decide(sc.inputs())
+    assert d.decision.kind == "yield"
+    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -7.0), 0.0)  # front 1.25 m past the line
+    sc.ego = sc.ego.model_copy(update={"stamp": NOW + 0.1})
+    d, after = decide(sc.inputs(NOW + 0.1), state=state, now=NOW + 0.1)
+    assert d.decision.distance_to_stop_line == pytest.approx(-1.25, abs=0.01)
+    assert d.decision.kind == "committed" and after.committed
+    off, _ = decide(
+        sc.inputs(NOW + 0.1), with_params(pass_judge_enabled=False), state=state, now=NOW + 0.1
+    )
+    assert off.decision.kind == "yield"
 
 
 def test_pass_judge_never_overrides_a_yield_already_under_way():
@@ -301,3 +374,23 @@ def test_a_line_that_only_binds_the_left_turn_does_not_stop_ego_going_straight()
     sc.ego_route = ["in_0", "j_0_s", "out_2"]
     straight_on, _ = decide(sc.inputs())
     assert straight_on.decision.kind == "no_yield_area"
+
+
+def test_committed_ego_that_stopped_before_the_line_can_wait_again():
+    sc = scenes.figure4()
+    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 8.0)
+    a3 = sc.agents[2]
+    sc.agents = sc.agents[:2]
+    d, state = decide(sc.inputs())
+    assert d.decision.kind == "committed" and state.committed
+    # stopped 1.75 m before the line (e.g. after an emergency stop); A3 coming
+    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -10.0), 0.0)
+    sc.ego = sc.ego.model_copy(update={"stamp": NOW + 5.0})
+    sc.agents = [*sc.agents, a3]
+    d, after = decide(sc.inputs(NOW + 5.0), state=state, now=NOW + 5.0)
+    assert d.decision.kind == "yield" and "emergency" not in d.decision.reason
+    assert after.committed  # the latch stays for when ego moves again
+    moving = sc.ego.model_copy(update={"speed": P.committed_min_speed + 1.0})
+    sc.ego = moving
+    d, _ = decide(sc.inputs(NOW + 5.0), state=after, now=NOW + 5.0)
+    assert d.decision.kind != "yield" or "emergency" in d.decision.reason

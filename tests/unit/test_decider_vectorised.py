@@ -91,12 +91,12 @@ def test_densify_inserts_the_points_the_reference_inserts():
 def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_points():
     inputs = scenes.crowded(40, 2).inputs()
     frame = decision.cached_route_frame(inputs.route, P)
-    s_ego = decision.ego_on_route(frame, inputs.ego)
+    s_ego, _ = decision.ego_on_route(frame, inputs.ego)
     index = decision.map_index(inputs.lanes)
     area = decision.find_area(frame, s_ego, inputs.stop_lines, index.lanes, P)
     assert area is not None
     objects = inputs.predictions.objects
-    paths = decision.agent_paths(area, objects, [False] * len(objects), index, inputs.stop_lines, P)
+    paths = decision.agent_paths(area, inputs.ego, objects, [False] * len(objects), index, inputs.stop_lines, P)
     again = [p for p in paths if isinstance(p.points, np.ndarray)]
     kept = [p for p in paths if not isinstance(p.points, np.ndarray)]
     assert again and kept
@@ -152,3 +152,101 @@ def test_core_and_reference_agree_when_every_agent_or_none_is_repredicted(speed:
     r, _ = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
     assert_same(c, r)
     assert any(a.verdict != "route_follower" for a in c.decision.agents)
+
+
+def test_an_agent_near_the_route_that_never_meets_it_is_no_intersection_in_both():
+    # Regression: a path with points in the window's box but none within intersect_distance
+    # of a waypoint left filter 2 with no meeting point at all, and core raised IndexError.
+    sc = scenes.figure4()
+    lanes = sc.path("in_0", "j_0_s", "out_2")
+    off = P.intersect_distance + 2.0
+    traj = [(0.25 * k, 1.75 + off, -20.0 - 2.0 * k, -np.pi / 2, 8.0) for k in range(12)]
+    far = scenes.agent(9, traj[0][1], traj[0][2], -np.pi / 2, 8.0, [scenes.mode("forward", 1.0, lanes, traj)], [])
+    sc.agents = [far]
+    inputs = sc.inputs()
+    c, cs = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    r, rs = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
+    assert_same(c, r)
+    assert cs == rs
+    assert c.decision.kind == "clear"
+    assert [a.verdict for a in c.decision.agents] == ["no_intersection"]
+
+
+@pytest.mark.parametrize("far", [1e7, 1e15, 1e300, -1.7e308])
+def test_a_trajectory_that_jumps_far_is_cut_before_the_jump_in_both(far: float):
+    # Regression: the densified path had one point per path_spacing of the jump (1e7 m:
+    # 0.5 GB; 1e15: MemoryError; 1e300: negative repeats).
+    sc = scenes.figure4()
+    a3 = sc.agents[2]
+    lanes = sc.path("in_3", "j_3_s", "out_1")
+    traj = list(a3.modes[0].trajectory[:16]) + [(4.0, 0.0, far, 1.5708, 8.0)]
+    sc.agents = [a3.model_copy(update={"modes": [scenes.mode("forward", 1.0, lanes, traj)]})]
+    inputs = sc.inputs()
+    c, cs = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    r, rs = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
+    assert_same(c, r)
+    assert cs == rs
+    assert decision.bounded([traj], inputs.ego, P) == [16]
+    assert c.decision.agents[0].verdict in ("collision", "no_conflict")
+
+
+def test_an_agent_far_away_is_not_checked_and_ego_far_off_its_route_fails_safe():
+    sc = scenes.figure4()
+    a3 = sc.agents[2]
+    o = a3.object.model_copy(update={"x": 1e300, "y": -1e300})
+    sc.agents = [a3.model_copy(update={"object": o})]
+    d, _ = core.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+    assert [(a.verdict, a.lateral_offset) for a in d.decision.agents] == [("no_intersection", None)]
+    for x in (1e300, sc.ego.pose.x + P.max_route_offset + 1.0):
+        sc = scenes.figure4()
+        sc.ego = sc.ego.model_copy(update={"pose": sc.ego.pose.model_copy(update={"x": x})})
+        for impl in (core, reference):
+            d, s = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+            assert d.decision.kind == "fail_safe" and "from its route" in d.decision.reason
+            assert s.last_kind == "fail_safe"
+
+
+def _blocked_scene(x: float) -> scenes.Scene:
+    """Ego's nose across the priority lane in_3 (y = -1.75); a car standing on in_3 at x."""
+    sc = scenes.figure4()
+    sc.ego = scenes.ego_at([sc.lanes["j_0_s"]], (1.75, -3.0), 0.0)
+    sc.agents = [scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (x, -1.75), 0.0)]
+    return sc
+
+
+def test_a_car_standing_because_ego_blocks_its_lane_is_not_repredicted_through_ego():
+    # 2.25 m half length: the car's front is 1.4 m from ego's side, inside blocked_distance
+    sc = _blocked_scene(1.75 - 0.9 - 1.4 - 2.25)
+    for impl in (core, reference):
+        d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+        assert agent_verdict(d, 3) != "collision", impl.__name__
+    off = DeciderParams.model_validate({**P.model_dump(), "blocked_distance": 0.0})
+    for impl in (core, reference):
+        d, _ = impl.decide(sc.inputs(), DeciderState(), off, scenes.STAMP)
+        assert agent_verdict(d, 3) == "collision", impl.__name__  # re-predicted at lane speed
+    # further away than blocked_distance it is a slow car like any other: re-predicted
+    sc = _blocked_scene(1.75 - 0.9 - P.blocked_distance - 2.25 - 1.0)
+    d, _ = core.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+    assert agent_verdict(d, 3) == "collision"
+
+
+def test_an_unlikely_colliding_mode_is_reported_but_not_yielded_to():
+    sc = scenes.figure4()
+    a3 = sc.agents[2]
+    lanes = sc.path("in_3", "j_3_s", "out_1")
+    right = sc.path("in_3", "j_3_r", "out_0")
+    likely = scenes.mode("right", 1.0 - P.min_mode_probability / 2, right, a3.modes[1].trajectory)
+    unlikely = scenes.mode("forward", P.min_mode_probability / 2, lanes, a3.modes[0].trajectory)
+    sc.agents = [a3.model_copy(update={"modes": [likely, unlikely]})]
+    for impl in (core, reference):
+        d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+        assert d.decision.kind == "clear", impl.__name__
+        v = d.decision.agents[0]
+        assert v.verdict == "no_conflict" and v.mode_index == 1 and v.ttc < P.time_threshold
+    every = DeciderParams.model_validate({**P.model_dump(), "min_mode_probability": 0.0})
+    d, _ = core.decide(sc.inputs(), DeciderState(), every, scenes.STAMP)
+    assert d.decision.kind == "yield" and d.decision.agents[0].mode_index == 1
+
+
+def agent_verdict(d, track_id: int) -> str:
+    return next(a.verdict for a in d.decision.agents if a.track_id == track_id)

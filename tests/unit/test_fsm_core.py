@@ -553,3 +553,22 @@ def test_stopped_behind_a_leader_is_not_yet_at_the_line(kind: str, stop: str, wa
     assert all(d > 0.0 for _, o, d in w.trace if o.state in (stop, wait))
     at_wait = next(d for _, o, d in w.trace if o.state == wait)
     assert at_wait <= P.stop_margin + P.stop_check_distance
+
+
+def test_a_committed_decision_leaves_a_stop_without_the_clear_hold() -> None:
+    # Committed: ego is past the pass-judge line or its front is in the conflict area;
+    # waiting out clear_hold there is what kept it standing in the junction.
+    w = World()
+    w.run(12.0, lambda w: yield_at(w.dist))
+    assert w.state.name == "YieldWait"
+    committed = Decision(kind="committed", stop_line="L1", distance_to_stop_line=w.dist)
+    start = w.t
+    w.run(P.min_stop_dwell, lambda w: committed)
+    left = next(t for t, a, b in w.changes() if a == "YieldWait")
+    assert left - start < P.clear_hold - 1e-9
+    assert w.state.name == "Forward" and w.trace[-1][1].target_speed > 0.0
+    # a plain clear still waits for the hold
+    w2 = World()
+    w2.run(12.0, lambda w: yield_at(w.dist))
+    w2.run(P.clear_hold - DT, lambda w: clear_at(w.dist))
+    assert w2.state.name == "YieldWait"

@@ -29,14 +29,17 @@ def _state(name, target, stop=None):
     )
 
 
-def test_speed_command_caps_a_stop_so_the_front_stays_behind_the_stop_point():
+def test_speed_command_caps_a_stop_at_the_front_bumper_stop_point_without_compensating():
     assert (
-        speed_command(_state("Forward", 8.0, 1.0), 4.0, 2.5, 0.5) == 8.0
+        speed_command(_state("Forward", 8.0, 1.0), 2.5) == 8.0
     )  # Follow/Forward gaps are no stops
-    capped = speed_command(_state("YieldStop", 8.0, 10.0), 4.0, 2.5, 0.5)
-    assert capped == pytest.approx(math.sqrt(2 * 2.5 * (10.0 - 2.0 - 0.5)))
-    assert speed_command(_state("YieldWait", 3.0, 2.0), 4.0, 2.5, 0.5) == 0.0
-    assert speed_command(_state("EmergencyStop", 5.0), 4.0, 2.5, 0.5) == 0.0
+    capped = speed_command(_state("YieldStop", 8.0, 10.0), 2.5)
+    # stop_distance is already from the front bumper: no half length, no second margin
+    assert capped == pytest.approx(math.sqrt(2 * 2.5 * 10.0))
+    assert speed_command(_state("YieldStop", 8.0, 0.0), 2.5) == 0.0
+    assert speed_command(_state("YieldWait", 3.0, 0.4), 2.5) == pytest.approx(math.sqrt(2.0))
+    assert speed_command(_state("YieldWait", 3.0, -0.2), 2.5) == 0.0
+    assert speed_command(_state("EmergencyStop", 5.0), 2.5) == 0.0
 
 
 def test_always_stop_brakes_for_the_line_waits_then_goes():
