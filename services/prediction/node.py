@@ -63,10 +63,15 @@ class PredictionNode:
         )
 
     def _on_lanes(self, msg: MapLanes, _env: Envelope) -> None:
+        # The map service republishes its latched map periodically: same hash, nothing to rebuild.
+        if self._lanes is not None and _same_map(self._lanes, msg):
+            return
         self._lanes = msg
         self._rebuild()
 
     def _on_stop_lines(self, msg: StopLines, _env: Envelope) -> None:
+        if self._stop_lines is not None and _same_map(self._stop_lines, msg):
+            return
         self._stop_lines = msg
         self._rebuild()
 
@@ -97,3 +102,7 @@ class PredictionNode:
 
     def run(self) -> None:
         self.node.run()
+
+
+def _same_map(a: MapLanes | StopLines, b: MapLanes | StopLines) -> bool:
+    return (a.map_id, a.content_hash) == (b.map_id, b.content_hash)

@@ -57,10 +57,15 @@ class DeciderNode:
         self.node.log.info("route", waypoints=len(msg.waypoints), lanes=len(set(msg.lane_ids)))
 
     def _on_stop_lines(self, msg: StopLines, _: Envelope) -> None:
+        # The map is republished periodically: keep the object we have (the core caches by it).
+        if self.stop_lines is not None and _same_map(self.stop_lines, msg):
+            return
         self.stop_lines = msg
         self.node.log.info("stop_lines", map=msg.map_id, count=len(msg.stop_lines))
 
     def _on_lanes(self, msg: MapLanes, _: Envelope) -> None:
+        if self.lanes is not None and _same_map(self.lanes, msg):
+            return
         self.lanes = msg
         self.node.log.info("lanes", map=msg.map_id, count=len(msg.lanes))
 
@@ -119,3 +124,7 @@ class DeciderNode:
 
     def close(self) -> None:
         self.node.close()
+
+
+def _same_map(a: MapLanes | StopLines, b: MapLanes | StopLines) -> bool:
+    return (a.map_id, a.content_hash) == (b.map_id, b.content_hash)
