@@ -13,6 +13,13 @@ from giveway.geometry import arc_lengths, project, wrap_angle
 from giveway.schemas.v1 import MapLanes, StopLines
 
 Array = NDArray[np.float64]
+
+
+def _clip(a, lo, hi):
+    """np.clip without its Python-level dispatch (several microseconds a call on small arrays)."""
+    return np.minimum(np.maximum(a, lo), hi)
+
+
 _OFFSET = 1 << 20  # grid indices shifted positive so (ix, iy) packs into one int64
 
 
@@ -103,27 +110,41 @@ class LaneGraph:
 
     # -- spatial index ------------------------------------------------------------
     def _build_segments(self) -> None:
-        a = [xy[:-1] for xy in self.xy]
-        b = [xy[1:] for xy in self.xy]
+        # Collinear runs of waypoints become one segment: association then tests one segment
+        # per straight stretch instead of one per metre (the projection is the same).
+        a, b, s0 = [], [], []
+        for xy, s in zip(self.xy, self.s, strict=True):
+            d = np.diff(xy, axis=0)
+            yaw = np.arctan2(d[:, 1], d[:, 0])
+            corner = np.flatnonzero(np.abs(wrap_angle(np.diff(yaw))) > 1e-9) + 1
+            keep = np.concatenate(([0], corner, [len(xy) - 1]))
+            a.append(xy[keep[:-1]])
+            b.append(xy[keep[1:]])
+            s0.append(s[keep[:-1]])
         self.seg_a = np.concatenate(a)
         self.seg_b = np.concatenate(b)
         self.seg_lane = np.concatenate([np.full(len(x), i) for i, x in enumerate(a)]).astype(
             np.int64
         )
-        self.seg_s0 = np.concatenate([s[:-1] for s in self.s])
+        self.seg_s0 = np.concatenate(s0)
         d = self.seg_b - self.seg_a
         self.seg_len = np.hypot(d[:, 0], d[:, 1])
+        self._seg_ax, self._seg_ay = self.seg_a[:, 0].copy(), self.seg_a[:, 1].copy()
+        self._seg_dx, self._seg_dy = d[:, 0].copy(), d[:, 1].copy()
+        self._seg_len2 = np.maximum(self.seg_len**2, 1e-12)
         self.seg_yaw = np.arctan2(d[:, 1], d[:, 0])
 
     def _cell_key(self, x: Array, y: Array) -> NDArray[np.int64]:
         # Clipped into the grid's index range: far-away agents land in an empty border cell.
-        ix = np.clip(np.floor(x / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
-        iy = np.clip(np.floor(y / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
+        ix = _clip(np.floor(x / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
+        iy = _clip(np.floor(y / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
         return ix * (2 * _OFFSET) + iy
 
     def _build_grid(self) -> None:
-        # Sample every segment at half a cell so that a segment is listed in each cell it crosses.
-        n = np.ceil(self.seg_len / (0.5 * self.cell)).astype(np.int64) + 1
+        # Sample every segment at a quarter cell so that a segment is listed in each cell it
+        # crosses (a long diagonal segment may clip a cell's corner between two samples; the
+        # 2 x 2 lookup around an agent covers the cells on both sides of such a corner).
+        n = np.ceil(self.seg_len / (0.25 * self.cell)).astype(np.int64) + 1
         seg = np.repeat(np.arange(len(n)), n)
         first = np.repeat(np.cumsum(n) - n, n)
         t = (np.arange(len(seg)) - first) / np.maximum(np.repeat(n, n) - 1, 1)
@@ -162,7 +183,7 @@ class LaneGraph:
             dx, dy = np.meshgrid(offs, offs, indexing="ij")
             q = (base[:, None] + (dx.ravel() * 2 * _OFFSET + dy.ravel())[None, :]).ravel()
             q_agent = np.repeat(np.arange(len(x)), dx.size)
-        pos = np.clip(np.searchsorted(self._grid_keys, q), 0, max(len(self._grid_keys) - 1, 0))
+        pos = _clip(np.searchsorted(self._grid_keys, q), 0, max(len(self._grid_keys) - 1, 0))
         hit = self._grid_keys[pos] == q
         starts = np.where(hit, self._grid_start[pos], 0)
         counts = np.where(hit, self._grid_end[pos] - self._grid_start[pos], 0)
@@ -170,13 +191,11 @@ class LaneGraph:
         agent = np.repeat(q_agent, counts)
         within = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
         seg = self._grid_seg[np.repeat(starts, counts) + within]
-        a, ab = self.seg_a[seg], self.seg_b[seg] - self.seg_a[seg]
-        p = np.column_stack((x[agent], y[agent]))
-        t = np.clip(
-            np.einsum("ij,ij->i", p - a, ab) / np.maximum(self.seg_len[seg] ** 2, 1e-12), 0.0, 1.0
-        )
-        foot = a + t[:, None] * ab
-        dist = np.hypot(*(p - foot).T)
+        # Flat coordinate columns: a handful of 1-D gathers instead of (n, 2) ones.
+        dx, dy = self._seg_dx[seg], self._seg_dy[seg]
+        px, py = x[agent] - self._seg_ax[seg], y[agent] - self._seg_ay[seg]
+        t = _clip((px * dx + py * dy) / self._seg_len2[seg], 0.0, 1.0)
+        dist = np.hypot(px - t * dx, py - t * dy)
         dyaw = wrap_angle(yaw[agent] - self.seg_yaw[seg])
         ok = (dist <= max_distance) & (np.abs(dyaw) <= max_heading)
         agent, seg, t, dist, dyaw = agent[ok], seg[ok], t[ok], dist[ok], dyaw[ok]

@@ -1,26 +1,67 @@
 """Core results to v1 wire messages (kept apart from node.py so unit tests can validate them)."""
 
 from collections.abc import Sequence
+from typing import get_args
+
+import numpy as np
 
 from giveway.schemas.v1 import Mode, PredictedObject, PredictedObjects, TrackedObject
+from giveway.schemas.v1.common import MAX_TRAJECTORY_POINTS
+from giveway.schemas.v1.prediction import ModeKind
 from giveway.services.prediction.core import CycleResult
+
+_KINDS = frozenset(get_args(ModeKind))
+
+
+def _points(result: CycleResult) -> list[list[tuple]] | None:
+    """Every mode's trajectory as wire tuples, converted in one go, if the modes pass what
+    Mode's validators would check (kinds, lane ids, trajectory lengths, finite points with
+    t >= 0; probabilities are clamped by the caller); None if any does not."""
+    modes = [m for agent in result.agents for m in agent.modes]
+    if not modes:
+        return []
+    for m in modes:
+        if m.kind not in _KINDS or not 1 <= len(m.trajectory) <= MAX_TRAJECTORY_POINTS:
+            return None
+        if not all(0 < len(i) <= 128 for i in m.lane_ids):
+            return None
+    points = np.concatenate([m.trajectory for m in modes])
+    if points.ndim != 2 or points.shape[1] != 5 or not np.isfinite(points).all():
+        return None
+    if not (points[:, 0] >= 0.0).all():
+        return None
+    rows = list(zip(*points.T.tolist(), strict=True))  # tuples straight from columns
+    ends = np.cumsum([len(m.trajectory) for m in modes]).tolist()
+    return [rows[e - len(m.trajectory) : e] for m, e in zip(modes, ends, strict=True)]
 
 
 def to_message(
     result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
 ) -> PredictedObjects:
-    """PredictedObjects answering the ObjectList ``objects`` (its stamp and envelope seq)."""
+    """PredictedObjects answering the ObjectList ``objects`` (its stamp and envelope seq).
+
+    Validating every trajectory point costs more than the prediction cycle, so when the modes
+    pass the checks done above in bulk they are built unvalidated; agents and the list are
+    still validated (they take the Mode instances as they are and check the probabilities'
+    sum). Anything else goes through full validation and raises its error.
+    """
+    points = _points(result)
+    build = Mode if points is None else Mode.model_construct
     predicted = []
+    k = 0
     for agent in result.agents:
-        modes = [
-            Mode(
-                kind=m.kind,
-                probability=min(max(m.probability, 0.0), 1.0),
-                lane_ids=list(m.lane_ids)[:64],
-                trajectory=[tuple(p) for p in m.trajectory.tolist()],
+        modes = []
+        for m in agent.modes:
+            trajectory = [tuple(p) for p in m.trajectory.tolist()] if points is None else points[k]
+            k += 1
+            modes.append(
+                build(
+                    kind=m.kind,
+                    probability=min(max(float(m.probability), 0.0), 1.0),
+                    lane_ids=list(m.lane_ids)[:64],
+                    trajectory=trajectory,
+                )
             )
-            for m in agent.modes
-        ]
         predicted.append(
             PredictedObject(
                 object=objects[agent.index], lane_ids=list(agent.lane_ids)[:16], modes=modes

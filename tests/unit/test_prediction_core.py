@@ -32,7 +32,9 @@ def drive(lanes, ids, speed, duration, *, start=0.0, seed=0, stop_lines=None, **
         x, y, yaw = point_at(line, s)[0]
         objects = [TrackedObject(track_id=7, x=x, y=y, yaw=yaw, v=v, width=1.8, length=4.5)]
         result = predictor.step(objects, t)
-        msg = to_message(result, objects, stamp=t, source_seq=k)  # validates against the v1 schema
+        msg = to_message(result, objects, stamp=t, source_seq=k)
+        # Modes are built unvalidated: the whole message must still pass the v1 schema.
+        assert PredictedObjects.model_validate(msg.model_dump()) == msg
         out.append((t, s, result.agents[0], msg))
         s += v * DT
     return out, predictor
@@ -273,3 +275,28 @@ def test_extreme_but_valid_values_give_finite_predictions():
         assert predicted | {i + 1 for i, _ in result.rejected} == {1, 2}
         for agent in result.agents:
             assert all(np.isfinite(m.trajectory).all() for m in agent.modes)
+
+
+def test_message_of_busy_grid_revalidates_and_bad_modes_still_raise():
+    from pydantic import ValidationError
+
+    from giveway.services.prediction.core import ModePrediction
+    from giveway.services.prediction.synthetic import GridTraffic, grid_map
+
+    lanes = grid_map(4, spacing=80.0)
+    params = PredictionParams(seed=1, particles=20)
+    predictor = Predictor(params, build_graph(lanes, None, params))
+    traffic = GridTraffic(lanes, 30, seed=2)
+    for k in range(3):
+        ol = traffic.objects(0.1 * k)
+        result = predictor.step(ol.objects, ol.stamp)
+        msg = to_message(result, ol.objects, stamp=ol.stamp, source_seq=k)
+        again = PredictedObjects.model_validate(msg.model_dump())
+        assert again == msg and len(again.objects) == 30
+        assert sum(len(o.modes) for o in again.objects) > 30
+    agent = result.agents[0]
+    bad = agent.modes[0].trajectory.copy()
+    bad[3, 1] = np.nan
+    broken = agent._replace(modes=(ModePrediction("forward", 1.0, (), bad),))
+    with pytest.raises(ValidationError):
+        to_message(type(result)([broken], []), ol.objects, stamp=ol.stamp, source_seq=9)
