@@ -4,7 +4,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from giveway.schemas.v1.common import MAX_AGENTS, Meters, Message, Radians, Seconds
+from giveway.schemas.v1.common import MAX_AGENTS, Message, Meters, Radians, Seconds
 
 ObjectClass = Literal["car", "truck", "bus", "motorcycle", "bicycle", "pedestrian", "unknown"]
 

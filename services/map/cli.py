@@ -4,10 +4,9 @@ import argparse
 import json
 import sys
 
-from giveway.services.map.params import DEFAULTS, MapParams
-
 from giveway.runtime.cli_args import add_params_arguments, add_runtime_arguments, runtime_from_args
 from giveway.runtime.params import ParamsError, load_params
+from giveway.services.map.params import DEFAULTS, MapParams
 
 EXIT_BAD_INPUT = 2
 

@@ -7,6 +7,7 @@ zoom on the area that holds the stop lines, where each line is drawn across its 
 from pathlib import Path
 
 import numpy as np
+
 from giveway.services.map.model import STOP_LINE_KINDS, MapModel
 
 COLOURS = {"yield": "#e6a100", "stop": "#d62728", "traffic_light": "#2ca02c", "all_way_stop": "#9467bd"}

@@ -10,6 +10,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+
+from giveway.geometry import project
 from giveway.services.map.model import (
     LaneData,
     MapLoadError,
@@ -19,8 +21,6 @@ from giveway.services.map.model import (
     pose_on_lane,
 )
 from giveway.services.map.params import MapParams
-
-from giveway.geometry import project
 
 # Sign types (TrafficSign.type(), the sign line's subtype) that mean give way / stop.
 # German StVO codes as Lanelet2 tags them, US MUTCD codes, and Autoware's names.

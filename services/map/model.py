@@ -10,10 +10,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from giveway.schemas.v1 import Lane, MapLanes, Pose, StopLine, StopLines
-from giveway.schemas.v1.common import MAX_WAYPOINTS_PER_LANE
 
 from giveway.geometry import Array, arc_lengths, headings, project, resample
+from giveway.schemas.v1 import Lane, MapLanes, Pose, StopLine, StopLines
+from giveway.schemas.v1.common import MAX_WAYPOINTS_PER_LANE
 
 STOP_LINE_KINDS = ("yield", "stop", "traffic_light", "all_way_stop")
 

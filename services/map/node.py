@@ -1,11 +1,10 @@
 """The map service's shell: publish the loaded map latched, answer route and nearest-lane queries."""
 
+from giveway.runtime import Logger, Node, RuntimeConfig
 from giveway.schemas.v1 import EgoRoute, NearestLaneReply, NearestLaneRequest, RouteRequest
 from giveway.services.map.model import MapModel
 from giveway.services.map.params import MapParams
 from giveway.services.map.routing import ego_route, nearest_lane, route_lanes, route_poses
-
-from giveway.runtime import Logger, Node, RuntimeConfig
 
 SERVICE = "map"
 

@@ -11,11 +11,11 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
+
+from giveway.geometry import Array, arc_lengths, point_at, project, wrap_angle
 from giveway.schemas.v1 import EgoRoute
 from giveway.services.map.model import MapModel
 from giveway.services.map.params import Routing
-
-from giveway.geometry import Array, arc_lengths, point_at, project, wrap_angle
 
 DEFAULT_ROUTING = Routing()
 

@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+
 from giveway.services.map.model import (
     LaneData,
     MapLoadError,

@@ -5,6 +5,9 @@ from typing import Annotated, Literal
 
 import numpy as np
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from giveway.geometry import point_at
 from giveway.services.map.model import (
     LaneData,
     MapLoadError,
@@ -14,9 +17,6 @@ from giveway.services.map.model import (
     pose_on_lane,
 )
 from giveway.services.map.params import MapParams
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
-
-from giveway.geometry import point_at
 
 Point = tuple[float, float]
 

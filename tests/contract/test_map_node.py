@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 from conftest import wait_until
-from giveway.schemas.v1 import NearestLaneRequest, Pose, RouteRequest
-from giveway.services.map import MapParams, load_map
 
 from giveway.runtime import Node, RuntimeConfig
+from giveway.schemas.v1 import NearestLaneRequest, Pose, RouteRequest
+from giveway.services.map import MapParams, load_map
 
 REPO = Path(__file__).resolve().parents[2]
 TEE = REPO / "tests" / "data" / "map" / "tee.yaml"

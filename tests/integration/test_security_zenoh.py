@@ -16,13 +16,13 @@ from pathlib import Path
 import pytest
 import zenoh
 from conftest import free_port, wait_for_port, wait_until
+
+from giveway.launcher import security
+from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import KeySpace, decode_envelope
 from giveway.schemas.v1 import BehaviorState, StopLine, StopLines, YieldDecision
 from giveway.schemas.v1.common import Pose
 from giveway.schemas.v1.decision import FailSafe
-
-from giveway.launcher import security
-from giveway.runtime import Node, RuntimeConfig
 
 pytestmark = pytest.mark.skipif(
     shutil.which("openssl") is None, reason="needs the openssl command for certificates"

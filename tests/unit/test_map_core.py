@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from giveway.schemas import decode, encode
 from giveway.schemas.v1 import MapLanes, StopLines
 from giveway.services.map import (

@@ -7,10 +7,11 @@ import lanelet2
 import lanelet2.traffic_rules as tr
 import numpy as np
 import pytest
-from giveway.services.map import MapLoadError, MapModel, MapParams, load_map, route_lanes
-from giveway.services.map.params import Routing
 from lanelet2.io import Origin
 from lanelet2.projection import UtmProjector
+
+from giveway.services.map import MapLoadError, MapModel, MapParams, load_map, route_lanes
+from giveway.services.map.params import Routing
 
 EXAMPLE = Path(__file__).parents[2].parent / "shared" / "maps" / "lanelet2_mapping_example.osm"
 ORIGIN = (49.0, 8.4)

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sumolib
+
 from giveway.services.map import MapModel, MapParams, ego_route, load_map, route_lanes
 from giveway.services.map.sumo_loader import MINOR_STATES
 

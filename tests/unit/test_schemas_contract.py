@@ -4,9 +4,9 @@ import math
 
 import msgpack
 import pytest
-from pydantic import ValidationError
 from hypothesis import given
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
 from giveway.schemas import SchemaError, decode, decode_envelope, encode
 from giveway.schemas.registry import MODELS, STREAMS
