@@ -720,7 +720,13 @@ class MapQueries:
         self.obs, self.proc, self.processes = observer, proc, processes
 
     def ask(self, path: str, payload: bytes | None) -> tuple[str, object]:
-        replies = list(self.obs.session.get(KEYS.query(path), payload=payload, timeout=5.0))
+        replies = [
+            r
+            for r in self.obs.session.get(KEYS.query(path), payload=payload, timeout=10.0)
+            # Zenoh itself adds a "Timeout" error when the final answer is late on a loaded
+            # machine; it is not the service's answer.
+            if not (r.err is not None and r.err.payload.to_bytes() == b"Timeout")
+        ]
         log = self.processes.log_of(self.proc)[-2000:]
         assert len(replies) == 1, f"{path}: {len(replies)} replies to {payload!r:.200}\n{log}"
         reply = replies[0]
