@@ -29,6 +29,7 @@ M = TypeVar("M", bound=BaseModel)
 Handler = Callable[[Any, Envelope], None]
 
 LATCH_HEARTBEAT_S = 0.5
+LATCH_REPUBLISH_S = 2.0
 
 
 def _initial_seq() -> int:
@@ -55,10 +56,23 @@ class Publisher:
             )
         else:
             self._pub = node.session.declare_publisher(key)
+        self._last: tuple[BaseModel, float | None] | None = None
+        if stream.latched:
+            # The advanced subscriber's history query can still race a subscriber that
+            # appears while the publisher does (seen on loaded machines): latched data is
+            # also put again periodically, with a new seq, until it is replaced.
+            node.every(LATCH_REPUBLISH_S, self._republish)
+
+    def _republish(self) -> None:
+        if self._last is not None:
+            message, stamp = self._last
+            self.put(message, stamp=stamp)
 
     def put(self, message: BaseModel, *, stamp: float | None = None) -> int:
         if not isinstance(message, self.stream.model):
             raise TypeError(f"{self.key} carries {self.stream.schema}, not {type(message).__name__}")
+        if self.stream.latched:
+            self._last = (message, stamp)
         seq = next(self._seq)
         self._pub.put(encode(message, seq=seq, source=self._node.service, stamp=stamp))
         self._node.diagnostics.count(f"published/{self.stream.path}")
