@@ -30,6 +30,7 @@ Handler = Callable[[Any, Envelope], None]
 
 LATCH_HEARTBEAT_S = 0.5
 LATCH_REPUBLISH_S = 2.0
+LIVELINESS_POLL_S = 1.0
 
 
 def _initial_seq() -> int:
@@ -302,13 +303,29 @@ class Node:
     def watch_liveliness(self, on_change: Callable[[str, bool], None]) -> None:
         """``on_change(service, alive)`` for every service of this vehicle, current ones included."""
         prefix = self.keys.liveliness("x")[:-1]
+        alive: set[str] = set()
+        guard = threading.Lock()
+
+        def report(name: str, up: bool) -> None:
+            with guard:
+                if up == (name in alive):
+                    return
+                (alive.add if up else alive.discard)(name)
+            on_change(name, up)
 
         def on_sample(sample: zenoh.Sample) -> None:
-            name = str(sample.key_expr)[len(prefix):]
-            on_change(name, sample.kind == zenoh.SampleKind.PUT)
+            report(str(sample.key_expr)[len(prefix):], sample.kind == zenoh.SampleKind.PUT)
+
+        def poll() -> None:
+            # The subscriber's history can miss a token declared while it starts (seen on
+            # loaded machines): asking for the current tokens now and then closes that gap.
+            for reply in self.session.liveliness().get(self.keys.all_liveliness(), timeout=0.5):
+                if reply.ok is not None:
+                    report(str(reply.ok.key_expr)[len(prefix):], True)
 
         sub = self.session.liveliness().declare_subscriber(self.keys.all_liveliness(), on_sample, history=True)
         self._entities.append(sub)
+        self.every(LIVELINESS_POLL_S, poll)
 
     @property
     def stopping(self) -> bool:
