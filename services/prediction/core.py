@@ -14,11 +14,17 @@ the global ``np.random``, which would make runs depend on process-wide state and
 forces one call per track, so the core reimplements the same scheme vectorised
 with the offsets drawn from its own seeded ``numpy.random.Generator``;
 ``reference.py`` calls filterpy itself with those same offsets.
+
+Per-agent Python work is kept off the cycle: an agent's hypotheses are one integer (a
+variant in ``HypothesisSets``, looked up only when its candidate lanes or reach change),
+tracks live in slot-indexed arrays (``_Tracks``), every path met sits in one side-by-side
+table (``PathTables``), and the result tuples are built by ``map`` over zipped columns.
 """
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
-from itertools import chain
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from itertools import chain, repeat
+from operator import attrgetter
 from typing import NamedTuple
 
 import numpy as np
@@ -32,15 +38,26 @@ from giveway.services.prediction.params import PredictionParams
 Array = NDArray[np.float64]
 
 
-def _clip(a, lo, hi):
+def _clip(a, lo, hi, out=None):
     """np.clip without its Python-level dispatch (several microseconds a call on small arrays)."""
-    return np.minimum(np.maximum(a, lo), hi)
+    return np.minimum(np.maximum(a, lo, out=out), hi, out=out)
+
+
+def _scaled_square(a: Array, scale: float) -> Array:
+    """(a / scale) ** 2, in place."""
+    a /= scale
+    a *= a
+    return a
 
 
 def _wrap_path_angle(angle: Array) -> Array:
     """wrap_angle for angles of moderate size (path yaws, differences of wrapped angles):
     floor instead of the float remainder, several times faster on the cycle's arrays."""
-    return angle - 2.0 * np.pi * np.floor((angle + np.pi) / (2.0 * np.pi))
+    turns = angle + np.pi
+    turns /= 2.0 * np.pi
+    np.floor(turns, out=turns)
+    turns *= 2.0 * np.pi
+    return angle - turns
 
 
 HypKey = tuple[str, tuple[int, ...]]
@@ -64,30 +81,6 @@ class AgentPrediction(NamedTuple):
 class CycleResult:
     agents: list[AgentPrediction]
     rejected: list[tuple[int, str]]  # (input index, reason)
-
-
-@dataclass(slots=True)
-class _Track:
-    stamp: float
-    v: float
-    yaw: float
-    keys: tuple[HypKey, ...] = ()
-    hyp: NDArray[np.int64] | None = None
-    pv: Array | None = None
-    pa: Array | None = None
-
-
-class _AgentHyps(NamedTuple):
-    lane_ids: tuple[str, ...]
-    hyps: list[Hypothesis]
-    keys: tuple[HypKey, ...]
-    rows: NDArray[np.int64]  # each hypothesis' index in the predictor's path tables
-    cand: NDArray[np.int64]  # association row giving each hypothesis' start, from ``first``
-    first: int  # this agent's first association row
-
-
-_NONE = np.zeros(0, np.int64)
-_NO_HYPS = _AgentHyps((), [], (), _NONE, _NONE, 0)
 
 
 @dataclass
@@ -127,37 +120,40 @@ class FilterOutput:
     pa: Array = field(repr=False)
 
 
-@dataclass(frozen=True)
+@dataclass
 class PathBatch:
-    """Every lane mode of one cycle, row-major by agent. ``table`` holds the paths of every
-    hypothesis the predictor has met, side by side; each mode points at its own rows."""
+    """Every lane mode of one cycle, row-major by agent: index arrays into ``paths``, which
+    holds the path of every hypothesis the predictor has met. ``s0`` starts as the
+    association's and is replaced by the pose fit's."""
 
     hyps: list[Hypothesis]
-    table: Array  # (N, 5) rows of Hypothesis.table, path after path
+    paths: "PathTables"
     first: NDArray[np.int64]  # (M,) first row of each mode
     count: NDArray[np.int64]  # (M,) rows of each mode
     length: Array  # (M,) [m] path length
     stop_s: Array  # (M,) [m] where a stop mode halts (inf otherwise)
     s0: Array  # (M,) [m] agent's position along the path
     base: Array  # (M,) [m] offsets that lay the paths side by side on one axis, 1 m apart
-    gs: Array  # (N,) [m] the table's arc lengths on that common axis
-    columns: Array  # (5, N) the table's columns, each contiguous (cheap gathers and interp)
+    row: NDArray[np.int64] | None = None  # (M,) the pose fit's segment (its first row)
 
 
 class PathTables:
     """Every hypothesis met so far laid side by side in one table, so that a cycle's modes are
-    index arrays into it instead of a fresh concatenation of their paths."""
+    index arrays into it instead of a fresh concatenation of their paths. Per row: the
+    Hypothesis.table columns, the arc length on the common axis, and what the pose fit and
+    the trajectories need of the segment to the next row (fixed, so computed once)."""
 
-    def __init__(self) -> None:
+    def __init__(self, comfort_decel: float) -> None:
+        self.comfort_decel = comfort_decel
         self.row: dict[HypKey, int] = {}
         self.table = np.zeros((0, 5))
-        self.columns = np.zeros((5, 0))
-        self.gs = np.zeros(0)
+        self.speed_bound = np.zeros(0)
         self.first = np.zeros(0, np.int64)
         self.count = np.zeros(0, np.int64)
         self.length = np.zeros(0)
         self.stop_s = np.zeros(0)
         self.base = np.zeros(0)
+        self._derive()
 
     def rows(self, hyps: Sequence[Hypothesis]) -> NDArray[np.int64]:
         """Index of each hypothesis in the tables, adding those not met before."""
@@ -181,25 +177,52 @@ class PathTables:
             self.row[h.key] = len(self.count) + k
         self.first = np.concatenate((self.first, first + len(self.table)))
         self.table = np.concatenate((self.table, table))
-        self.columns = np.ascontiguousarray(self.table.T)
-        self.gs = np.concatenate((self.gs, table[:, 0] + np.repeat(base, count)))
         self.count = np.concatenate((self.count, count))
         self.length = np.concatenate((self.length, length))
         self.stop_s = np.concatenate((self.stop_s, [h.stop_s for h in hyps]))
         self.base = np.concatenate((self.base, base))
+        self.speed_bound = np.concatenate([self.speed_bound, *map(self._speed_bound, tables)])
+        self._derive()
+
+    def _speed_bound(self, table: Array) -> Array:
+        """Per point of a path: the least, over it and the points after it, of v_target^2 +
+        2 comfort_decel s [m^2/s^2]. A driver at s0 before them all can be going at most
+        sqrt(that - 2 comfort_decel s0) to brake comfortably to each one's target speed."""
+        bound = table[:, 4] ** 2 + 2.0 * self.comfort_decel * table[:, 0]
+        return np.minimum.accumulate(bound[::-1])[::-1]
+
+    def _derive(self) -> None:
+        table = self.table
+        n = len(table)
+        self.columns = np.ascontiguousarray(table.T)  # each contiguous: cheap gathers
+        self.gs = table[:, 0] + np.repeat(self.base, self.count)  # [m] on the common axis
+        self.index = np.arange(n, dtype=float)
+        # Tables whose rows are fetched together, one gather per row instead of one per
+        # column. The segment to the next row (the gap rows between paths are never used:
+        # queries stay on their own path): x, y of its start, its x/y extent and squared
+        # length; its length along s and its yaw apart.
+        steps = np.zeros((3, n))
+        steps[:, :-1] = np.diff(self.columns[:3], axis=1)
+        ds, dx, dy = steps
+        len2 = np.maximum(dx * dx + dy * dy, 1e-12)
+        self.segments = np.column_stack((self.columns[1], self.columns[2], dx, dy, len2))
+        self.ds, self.yaw = ds, np.arctan2(dy, dx)
+        # For interpolating x, y and yaw: the axis position, the values and np.interp's
+        # slopes over the common axis (0 after the last row, a path's end).
+        slope = np.zeros((3, n))
+        slope[:, :-1] = np.diff(self.columns[1:4], axis=1) / np.diff(self.gs)
+        self.knots = np.column_stack((self.gs, table[:, 1:4], slope.T))
 
     def batch(self, hyps: list[Hypothesis], rows: NDArray[np.int64], s0: Array) -> PathBatch:
         return PathBatch(
             hyps,
-            self.table,
+            self,
             self.first[rows],
             self.count[rows],
             self.length[rows],
             self.stop_s[rows],
             s0,
             self.base[rows],
-            self.gs,
-            self.columns,
         )
 
 
@@ -232,221 +255,122 @@ def remap_table(
 
 
 def remap_particles(
-    table: NDArray[np.int64], count: NDArray[np.int64], n_new: int, hyp: NDArray[np.int64], u: Array
+    maps: Sequence[tuple[NDArray[np.int64], NDArray[np.int64]]],
+    n_new: NDArray[np.int64],
+    hyp: NDArray[np.int64],
+    u: Array,
 ) -> NDArray[np.int64]:
-    """Move particles to a new hypothesis compatible with their old one (uniformly among several,
-    e.g. when a split enters the horizon); particles with none go anywhere."""
-    c = count[hyp]
+    """Move the particles of several tracks (rows of ``hyp``) to a new hypothesis compatible
+    with their old one (uniformly among several, e.g. when a split enters the horizon);
+    particles with none go anywhere. ``maps``: each row's remap_table, padded here into one
+    array so that all rows move in one go."""
+    rows = np.arange(len(maps))[:, None]
+    table = np.zeros((len(maps), max(t.shape[0] for t, _ in maps), max(t.shape[1] for t, _ in maps)), np.int64)
+    count = np.zeros(table.shape[:2], np.int64)
+    for i, (t, c) in enumerate(maps):
+        table[i, : t.shape[0], : t.shape[1]] = t
+        count[i, : len(c)] = c
+    c = count[rows, hyp]
     pick = np.minimum((u * np.maximum(c, 1)).astype(np.int64), np.maximum(c - 1, 0))
-    anywhere = np.minimum((u * n_new).astype(np.int64), n_new - 1)
-    return np.where(c > 0, table[hyp, pick], anywhere)
+    anywhere = np.minimum((u * n_new[:, None]).astype(np.int64), n_new[:, None] - 1)
+    return np.where(c > 0, table[rows, hyp, pick], anywhere)
 
 
 _REMAP_CACHE_LIMIT = 20_000
 
 
-class Predictor:
-    """Stateful across cycles (tracks and their particles); pure given its inputs and seed."""
+class _Column:
+    """An append-only array that grows by doubling: a table that gains rows now and then and is
+    read every cycle. ``data`` may hold unused rows past ``n``; readers index it directly."""
 
-    def __init__(self, params: PredictionParams, graph: LaneGraph | None = None) -> None:
-        self.params = params
-        self.graph = graph
-        self.rng = np.random.default_rng(params.seed)
-        self.tracks: dict[int, _Track] = {}
-        self._combos: dict[tuple[tuple[int, int], ...], tuple] = {}
-        self._remaps: dict[tuple, tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
-        self._paths = PathTables()
-        self.t = np.arange(params.points) * params.time_step
+    def __init__(self, dtype: type) -> None:
+        self.data = np.zeros(16, dtype)
+        self.n = 0
 
-    def set_map(self, graph: LaneGraph | None) -> None:
-        """New lanes invalidate every hypothesis; tracks restart their filters."""
-        self.graph = graph
-        self.tracks.clear()
-        self._combos.clear()
-        self._remaps.clear()
-        self._paths = PathTables()
+    def extend(self, values) -> None:
+        values = np.asarray(values, self.data.dtype)
+        end = self.n + len(values)
+        if end > len(self.data):
+            bigger = np.zeros(max(end, 2 * len(self.data)), self.data.dtype)
+            bigger[: self.n] = self.data[: self.n]
+            self.data = bigger
+        self.data[self.n : end] = values
+        self.n = end
 
-    # -- the cycle -----------------------------------------------------------------
-    def step(self, objects: Sequence[TrackedObject], now: float) -> CycleResult:
-        p = self.params
-        rejected: list[tuple[int, str]] = []
-        ids = [o.track_id for o in objects]
-        cols = np.fromiter(
-            chain.from_iterable([(o.x, o.y, o.yaw, o.v) for o in objects]), float, 4 * len(ids)
-        ).reshape(len(ids), 4)
-        if np.isfinite(cols).all() and len(set(ids)) == len(ids):
-            valid = list(range(len(ids)))  # the usual list: nothing to reject, no copies
-        else:
-            valid = []
-            seen: set[int] = set()
-            for i, (tid, ok) in enumerate(zip(ids, np.isfinite(cols).all(axis=1).tolist(), strict=True)):
-                if not ok:
-                    rejected.append((i, f"track {tid}: non-finite pose or speed"))
-                elif tid in seen:
-                    rejected.append((i, f"track {tid}: appears twice in one ObjectList"))
-                else:
-                    seen.add(tid)
-                    valid.append(i)
-            cols = cols[valid]
-            ids = [ids[i] for i in valid]
-        self.tracks = {k: tr for k, tr in self.tracks.items() if now - tr.stamp <= p.track_timeout}
-        n = len(ids)
-        x, y, raw_yaw, v = np.ascontiguousarray(cols.T)
-        yaw = wrap_angle(raw_yaw)  # any finite yaw is legal on the wire; differences must stay finite
-        get = self.tracks.get
-        prev = [get(tid) for tid in ids]
-        # A new track reads as one last seen now at rest: dt = 0 marks it unseen.
-        last = np.fromiter(
-            chain.from_iterable(
-                [(now, 0.0, 0.0) if tr is None else (tr.stamp, tr.v, tr.yaw) for tr in prev]
-            ),
-            float,
-            3 * n,
-        ).reshape(n, 3)
-        dt = now - last[:, 0]
-        seen_before = dt > 1e-6
-        safe_dt = np.where(seen_before, dt, 1.0)
-        a_obs = np.where(seen_before, (v - last[:, 1]) / safe_dt, 0.0)
-        yaw_rate = np.where(seen_before, wrap_angle(yaw - last[:, 2]) / safe_dt, 0.0)
 
-        per_agent, assoc_s = self._hypotheses(x, y, yaw, v)
-        lane_rows = [k for k in range(n) if per_agent[k].hyps]
-        L, P = len(lane_rows), p.particles
-        draws = Draws(
-            self.rng.random((L, P)),
-            self.rng.random((L, P)),
-            self.rng.random((L, P)),
-            self.rng.standard_normal((L, P)),
-            self.rng.standard_normal((L, P)),
-            self.rng.random(L),
-        )
+class _Combination(NamedTuple):
+    """The hypotheses of every agent with one set of candidate lanes and reach buckets."""
 
-        finite = [True] * n
-        results: list[AgentPrediction | None] = [None] * n
-        states: list[tuple] = [((), None, None, None)] * n
-        if L:
-            fin, batch = self._filter_input(
-                lane_rows, per_agent, assoc_s, prev, x, y, yaw, v, a_obs, seen_before, dt, draws
-            )
-            out = self.filter(fin, draws)
-            valid_mode = np.arange(out.probs.shape[1])[None, :] < fin.n_hyp[:, None]
-            # A mode no particle holds moves at the agent's observed speed.
-            v_mode = np.where(out.probs > 0.0, out.v_mode, fin.v_obs[:, None])[valid_mode]
-            traj = self.trajectories(batch, v_mode)
-            if not np.isfinite(traj).all():
-                ok = np.isfinite(traj).all(axis=(1, 2))
-                for r in np.unique(np.repeat(np.arange(L), fin.n_hyp)[~ok]).tolist():
-                    finite[lane_rows[r]] = False
-            trajs = list(traj)
-            new = tuple.__new__  # a NamedTuple built without its Python-level __new__
-            m = 0
-            for k, row, hyp, pv, pa in zip(
-                lane_rows,
-                out.probs.tolist(),
-                list(out.hyp),
-                list(out.pv),
-                list(out.pa),
-                strict=True,
-            ):
-                ah = per_agent[k]
-                states[k] = (ah.keys, hyp, pv, pa)
-                modes = tuple(
-                    [
-                        new(ModePrediction, (hy.kind, pr, hy.lane_ids, tj))
-                        for hy, pr, tj in zip(ah.hyps, row, trajs[m : m + len(ah.hyps)], strict=False)
-                    ]
-                )
-                m += len(ah.hyps)
-                results[k] = new(AgentPrediction, (ids[k], valid[k], ah.lane_ids, modes))
-        cv_rows = [k for k in range(n) if results[k] is None]
-        if cv_rows:
-            cv = constant_turn_rate(
-                x[cv_rows],
-                y[cv_rows],
-                yaw[cv_rows],
-                v[cv_rows],
-                _clip(yaw_rate[cv_rows], -p.max_yaw_rate, p.max_yaw_rate),
-                self.t,
-            )
-            for j, ok in zip(cv_rows, np.isfinite(cv).all(axis=(1, 2)).tolist(), strict=True):
-                finite[j] = ok
-            for j, k in enumerate(cv_rows):
-                lane_ids = per_agent[k].lane_ids
-                mode = ModePrediction("constant_velocity", 1.0, (), cv[j])
-                results[k] = AgentPrediction(ids[k], valid[k], lane_ids, (mode,))
-        # Tracks not in this list keep their state until track_timeout: a re-appearing
-        # track continues its filter. A known track's record is updated in place (its old
-        # particles were read above).
-        tracks = self.tracks
-        for tid, tr, (_, _, yw, vv), (keys, hyp, pv, pa) in zip(
-            ids, prev, cols.tolist(), states, strict=True
-        ):
-            if tr is None:
-                tracks[tid] = _Track(now, vv, yw, keys, hyp, pv, pa)
-            else:
-                tr.stamp, tr.v, tr.yaw, tr.keys, tr.hyp, tr.pv, tr.pa = (
-                    now, vv, yw, keys, hyp, pv, pa
-                )
-        if all(finite):
-            return CycleResult(results, rejected)
-        agents = []
-        for k in range(n):
-            agent = results[k]
-            if finite[k]:
-                agents.append(agent)
-            else:  # extreme but finite inputs (coordinates near 1e308) can overflow
-                reason = f"track {agent.track_id}: prediction overflows (extreme values)"
-                rejected.append((valid[k], reason))
-        return CycleResult(agents, rejected)
+    hyps: list[Hypothesis]
+    cand: NDArray[np.int64]  # candidate (rank among the agent's lanes) each hypothesis starts on
+    stop_s: Array | None  # [m] per hypothesis, None without stop modes
 
-    def _hypotheses(self, x: Array, y: Array, yaw: Array, v: Array) -> tuple[list[_AgentHyps], Array]:
-        """Per agent: associated lanes, hypotheses (deduplicated, at most max_modes) and which
-        association row puts the agent along each; plus every association's arc length [m]."""
-        p = self.params
-        n = len(x)
-        if self.graph is None or n == 0:
-            return [_NO_HYPS] * n, np.zeros(0)
-        assoc = self.associate(x, y, yaw)
-        bounds = np.searchsorted(assoc.agent, np.arange(n + 1)).tolist()
-        reach = np.maximum(p.min_distance, np.maximum(v, 0.0) * p.horizon)
-        bucket = np.ceil(np.maximum(assoc.s + reach[assoc.agent], 1.0) / p.distance_bucket).astype(
-            np.int64
-        )
-        lanes, buckets = assoc.lane.tolist(), bucket.tolist()
-        combos = self._combos
-        new = tuple.__new__  # a NamedTuple built without its Python-level __new__
-        out = []
-        for k in range(n):
-            lo, hi = bounds[k], bounds[k + 1]
-            key = (tuple(lanes[lo:hi]), tuple(buckets[lo:hi]))
-            combo = combos.get(key)
-            if combo is None:
-                combo = combos[key] = self._combine(key)
-            hyps, keys, cand, rows, stop_s, ids = combo
-            if stop_s is not None:  # drop stop modes whose line the agent has passed
-                keep = ~(stop_s < assoc.s[cand + lo] - 1.0)
-                if not keep.all():
-                    hyps = [h for h, kp in zip(hyps, keep.tolist(), strict=True) if kp]
-                    keys = tuple(h.key for h in hyps)
-                    rows, cand = rows[keep], cand[keep]
-            out.append(new(_AgentHyps, (ids, hyps, keys, rows, cand, lo)))
-        return out, assoc.s
 
-    def _combine(
-        self, key: tuple[tuple[int, ...], tuple[int, ...]]
-    ) -> tuple[
-        list[Hypothesis],
-        tuple[HypKey, ...],
-        NDArray[np.int64],
-        NDArray[np.int64],
-        Array | None,
-        tuple[str, ...],
-    ]:
-        """Hypotheses of an agent whose candidate lanes (best first) and reach buckets are ``key``:
-        each future once, from the best candidate lane that yields it."""
+class HypothesisSets:
+    """Every agent's hypotheses as one integer, its variant: the hypotheses of its combination
+    (candidate lanes and reach buckets) less the stop modes whose line it has passed. Both are
+    built once and looked up by id afterwards, and every variant's modes sit side by side in
+    flat columns, so a cycle gathers its modes with index arrays instead of per-agent lists.
+    Variants with the same hypothesis keys share a keyset id: particles refer to positions in
+    a keyset and move between keysets only when it changes."""
+
+    def __init__(self, graph: LaneGraph | None, params: PredictionParams, paths: PathTables) -> None:
+        self.graph, self.params, self.paths = graph, params, paths
+        self._combo_ids: dict[tuple[tuple[int, ...], tuple[int, ...]], int] = {}
+        self._combos: list[_Combination] = []
+        # Per combination: its variant before any stop line is passed, has it stop modes.
+        self.base, self.has_stop = _Column(np.int64), _Column(bool)
+        self._variant_ids: dict[tuple[int, bytes], int] = {}
+        self._keyset_ids: dict[tuple[HypKey, ...], int] = {}
+        self.keysets: list[tuple[HypKey, ...]] = []
+        # Per variant: its hypotheses, their kinds and lane ids, the agent's candidate lane ids.
+        self.hyps: list[tuple[Hypothesis, ...]] = []
+        self.kinds: list[tuple[str, ...]] = []
+        self.mode_lanes: list[tuple[tuple[str, ...], ...]] = []
+        self.agent_lanes: list[tuple[str, ...]] = []
+        self.start, self.count, self.keyset = _Column(np.int64), _Column(np.int64), _Column(np.int64)
+        # Per mode of every variant: row in the path tables, candidate it starts on.
+        self.rows, self.cand = _Column(np.int64), _Column(np.int64)
+        self.empty = self._add_variant([], np.zeros(0, np.int64), ())
+
+    def combination(self, lanes: tuple[int, ...], buckets: tuple[int, ...]) -> int:
+        key = (lanes, buckets)
+        cid = self._combo_ids.get(key)
+        if cid is None:
+            cid = self._combo_ids[key] = self._combine(lanes, buckets)
+        return cid
+
+    def variant(self, combo: int, keep: NDArray[np.bool_]) -> int:
+        """The variant of ``combo`` keeping the hypotheses marked in ``keep``."""
+        key = (combo, keep.tobytes())
+        vid = self._variant_ids.get(key)
+        if vid is None:
+            c = self._combos[combo]
+            hyps = [h for h, kp in zip(c.hyps, keep.tolist(), strict=True) if kp]
+            lanes = self.agent_lanes[self.base.data[combo]]
+            vid = self._variant_ids[key] = self._add_variant(hyps, c.cand[keep], lanes)
+        return vid
+
+    def narrowed(
+        self, combo: NDArray[np.int64], assoc_s: Array, first: NDArray[np.int64]
+    ) -> NDArray[np.int64]:
+        """Variant of each agent: its combination less the stop modes whose line it has passed
+        (seen from the candidate lane each starts on); ``first``: each agent's first
+        association row."""
+        vid = self.base.data[combo]
+        for k in self.has_stop.data[combo].nonzero()[0].tolist():
+            c = self._combos[combo[k]]
+            keep = ~(c.stop_s < assoc_s[c.cand + first[k]] - 1.0)
+            if not keep.all():
+                vid[k] = self.variant(int(combo[k]), keep)
+        return vid
+
+    def _combine(self, lanes: tuple[int, ...], buckets: tuple[int, ...]) -> int:
+        """Hypotheses of an agent whose candidate lanes (best first) and reach buckets are
+        given: each future once, from the best candidate lane that yields it."""
         p = self.params
         found: dict[HypKey, tuple[Hypothesis, int]] = {}
-        for c, (lane, nb) in enumerate(zip(*key, strict=True)):
+        for c, (lane, nb) in enumerate(zip(lanes, buckets, strict=True)):
             for h in self.graph.hypotheses(
                 lane, nb * p.distance_bucket, bucket=p.distance_bucket, max_modes=p.max_modes
             ):
@@ -455,19 +379,416 @@ class Predictor:
                     found[h.key] = (h, c)
         items = list(found.values())[: p.max_modes]
         hyps = [h for h, _ in items]
-        stop_s = (
-            np.array([h.stop_s for h in hyps]) if any(h.kind == "stop" for h in hyps) else None
-        )
-        ids = self.graph.lane_ids(list(key[0]))
         cand = np.array([c for _, c in items], np.int64)
-        return hyps, tuple(h.key for h in hyps), cand, self._paths.rows(hyps), stop_s, ids
+        stops = any(h.kind == "stop" for h in hyps)
+        stop_s = np.array([h.stop_s for h in hyps]) if stops else None
+        variant = self._add_variant(hyps, cand, self.graph.lane_ids(lanes))
+        self._combos.append(_Combination(hyps, cand, stop_s))
+        self.base.extend([variant])
+        self.has_stop.extend([stops])
+        return len(self._combos) - 1
+
+    def _add_variant(self, hyps: list[Hypothesis], cand: NDArray[np.int64], lanes: tuple[str, ...]) -> int:
+        keys = tuple(h.key for h in hyps)
+        keyset = self._keyset_ids.get(keys)
+        if keyset is None:
+            keyset = self._keyset_ids[keys] = len(self.keysets)
+            self.keysets.append(keys)
+        self.hyps.append(tuple(hyps))
+        self.kinds.append(tuple(h.kind for h in hyps))
+        self.mode_lanes.append(tuple(h.lane_ids for h in hyps))
+        self.agent_lanes.append(lanes)
+        self.start.extend([self.rows.n])
+        self.count.extend([len(hyps)])
+        self.keyset.extend([keyset])
+        self.rows.extend(self.paths.rows(hyps))
+        self.cand.extend(cand)
+        return len(self.hyps) - 1
+
+
+class TrackState(NamedTuple):
+    """One track's filter as ``Predictor.tracks`` shows it (the particle arrays are views of
+    the live state); no particles while it has no lane."""
+
+    stamp: float
+    v: float  # [m/s] last observed
+    yaw: float  # [rad] last observed
+    hyp: NDArray[np.int64] | None
+    pv: Array | None
+    pa: Array | None
+
+
+class _Tracks:
+    """Every track's state in arrays indexed by a slot, so that a cycle reads and writes all
+    its tracks with one gather or scatter per field, not per-track Python objects."""
+
+    def __init__(self, particles: int, candidates: int) -> None:
+        self.slot: dict[int, int] = {}
+        self._free: list[int] = []
+        self.id = np.zeros(0, np.int64)  # -1 and stamp inf: a free slot
+        self.stamp, self.v, self.yaw = np.zeros(0), np.zeros(0), np.zeros(0)
+        self.keyset = np.zeros(0, np.int64)  # the particles' keyset, -1 without particles
+        self.hyp = np.zeros((0, particles), np.int64)
+        self.pv, self.pa = np.zeros((0, particles)), np.zeros((0, particles))
+        # What the last cycle's combination was computed from: candidate lanes then their
+        # reach buckets, -1 padded; combo -1 when none was.
+        self.signature = np.zeros((0, 2 * candidates), np.int64)
+        self.combo = np.zeros(0, np.int64)
+
+    def expire(self, now: float, timeout: float) -> None:
+        gone = (~(now - self.stamp <= timeout)).nonzero()[0]  # a free slot's stamp is inf
+        if len(gone):
+            for s in gone.tolist():
+                del self.slot[int(self.id[s])]
+                self._free.append(s)
+            self.id[gone], self.stamp[gone] = -1, np.inf
+
+    def slots(self, ids: list[int], now: float) -> NDArray[np.int64]:
+        """Each track's slot; a new track reads as one last seen ``now`` at rest."""
+        slot = np.fromiter(map(self.slot.get, ids, repeat(-1)), np.int64, len(ids))
+        new = (slot < 0).nonzero()[0]
+        if len(new):
+            while len(self._free) < len(new):
+                self._grow()
+            got = [self._free.pop() for _ in range(len(new))]
+            for k, s in zip(new.tolist(), got, strict=True):
+                self.slot[ids[k]] = s
+            slot[new] = got
+            self.id[got] = [ids[k] for k in new.tolist()]
+            self.stamp[got], self.v[got], self.yaw[got] = now, 0.0, 0.0
+            self.keyset[got], self.combo[got] = -1, -1
+        return slot
+
+    def _grow(self) -> None:
+        old = len(self.id)
+        add = max(old, 64)
+
+        def more(a: np.ndarray) -> np.ndarray:
+            return np.concatenate((a, np.zeros((add, *a.shape[1:]), a.dtype)))
+
+        self.id = np.concatenate((self.id, np.full(add, -1, np.int64)))
+        self.stamp = np.concatenate((self.stamp, np.full(add, np.inf)))
+        self.v, self.yaw = more(self.v), more(self.yaw)
+        self.keyset, self.combo = more(self.keyset), more(self.combo)
+        self.hyp, self.pv, self.pa = more(self.hyp), more(self.pv), more(self.pa)
+        self.signature = more(self.signature)
+        self._free.extend(range(old + add - 1, old - 1, -1))  # lowest slot first
+
+    def state(self, track_id: int) -> TrackState:
+        s = self.slot[track_id]
+        has = self.keyset[s] >= 0
+        return TrackState(
+            float(self.stamp[s]),
+            float(self.v[s]),
+            float(self.yaw[s]),
+            self.hyp[s] if has else None,
+            self.pv[s] if has else None,
+            self.pa[s] if has else None,
+        )
+
+
+class TrackView(Mapping[int, TrackState]):
+    """Read-only view of the predictor's tracks by track id."""
+
+    def __init__(self, tracks: _Tracks) -> None:
+        self._tracks = tracks
+
+    def __getitem__(self, track_id: int) -> TrackState:
+        return self._tracks.state(track_id)
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._tracks.slot)
+
+    def __len__(self) -> int:
+        return len(self._tracks.slot)
+
+
+def _tuples(cls: type, columns: Iterator[tuple]) -> Iterator:
+    """``cls`` (a NamedTuple) of each row of ``columns``, built in C: tuple.__new__ skips the
+    class's Python-level __new__, and map() builds a cycle's hundreds without a Python loop."""
+    return map(tuple.__new__, repeat(cls), columns)
+
+
+_fields = attrgetter("track_id", "x", "y", "yaw", "v")
+
+
+def _without(
+    results: list[AgentPrediction], bad: set[int], valid: list[int], rejected: list[tuple[int, str]]
+) -> CycleResult:
+    """The cycle's result less the agents in ``bad``: extreme but finite inputs (coordinates
+    near 1e308) can overflow, and such an agent is rejected instead."""
+    agents = []
+    for k, agent in enumerate(results):
+        if k in bad:
+            rejected.append((valid[k], f"track {agent.track_id}: prediction overflows (extreme values)"))
+        else:
+            agents.append(agent)
+    return CycleResult(agents, rejected)
+
+
+def _admit(
+    objects: Sequence[TrackedObject],
+) -> tuple[list[int], list[int], Array, list[tuple[int, str]]]:
+    """Track ids, input indices and (x, y, yaw, v) rows of the agents to predict, and the
+    (index, reason) of those rejected: non-finite values, a track id seen twice."""
+    rejected: list[tuple[int, str]] = []
+    if not objects:
+        return [], [], np.zeros((0, 4)), rejected
+    # One pass of attribute reads (pydantic fields go through BaseModel's __getattr__ hook).
+    ids, *columns = zip(*map(_fields, objects), strict=True)
+    ids, cols = list(ids), np.array(columns, float).T
+    if np.isfinite(cols).all() and len(set(ids)) == len(ids):
+        return ids, list(range(len(ids))), cols, rejected  # the usual list: no copies
+    valid = []
+    seen: set[int] = set()
+    for i, (tid, ok) in enumerate(zip(ids, np.isfinite(cols).all(axis=1).tolist(), strict=True)):
+        if not ok:
+            rejected.append((i, f"track {tid}: non-finite pose or speed"))
+        elif tid in seen:
+            rejected.append((i, f"track {tid}: appears twice in one ObjectList"))
+        else:
+            seen.add(tid)
+            valid.append(i)
+    return [ids[i] for i in valid], valid, cols[valid], rejected
+
+
+class Predictor:
+    """Stateful across cycles (tracks and their particles); pure given its inputs and seed."""
+
+    def __init__(self, params: PredictionParams, graph: LaneGraph | None = None) -> None:
+        self.params = params
+        self.rng = np.random.default_rng(params.seed)
+        self.t = np.arange(params.points) * params.time_step
+        self.set_map(graph)
+
+    def set_map(self, graph: LaneGraph | None) -> None:
+        """New lanes invalidate every hypothesis; tracks restart their filters."""
+        self.graph = graph
+        self._tracks = _Tracks(self.params.particles, self.params.max_candidate_lanes)
+        self._remaps: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
+        self._paths = PathTables(self.params.comfort_decel)
+        self.sets = HypothesisSets(graph, self.params, self._paths)
+
+    @property
+    def tracks(self) -> TrackView:
+        return TrackView(self._tracks)
+
+    # -- the cycle -----------------------------------------------------------------
+    def step(self, objects: Sequence[TrackedObject], now: float) -> CycleResult:
+        p = self.params
+        ids, valid, cols, rejected = _admit(objects)
+        tracks = self._tracks
+        tracks.expire(now, p.track_timeout)
+        slots = tracks.slots(ids, now)
+        x, y, raw_yaw, v = np.ascontiguousarray(cols.T)
+        yaw = wrap_angle(raw_yaw)  # any finite yaw is legal on the wire; differences must stay finite
+        dt = now - tracks.stamp[slots]
+        seen = dt > 1e-6  # dt = 0 marks a new track
+        safe_dt = np.where(seen, dt, 1.0)
+        a_obs = np.where(seen, (v - tracks.v[slots]) / safe_dt, 0.0)
+
+        vid, assoc_s, first = self._hypotheses(x, y, yaw, v, slots)
+        n_hyp = self.sets.count.data[vid]
+        at = (n_hyp > 0).nonzero()[0]  # lane-following agents
+        L, P = len(at), p.particles
+        # Generator fills arrays in order, so one call per distribution draws the same numbers
+        # as one call per field.
+        u, z = self.rng.random((3, L, P)), self.rng.standard_normal((2, L, P))
+        draws = Draws(u[0], u[1], u[2], z[0], z[1], self.rng.random(L))
+
+        results: list[AgentPrediction | None] = [None] * len(ids)
+        bad: list[int] = []  # agents whose prediction overflowed
+        keysets = np.full(len(ids), -1, np.int64)  # -1: no particles (constant velocity)
+        if L:
+            var, sl = vid[at], slots[at]
+            fin, batch = self._filter_input(at, var, sl, assoc_s, first, x, y, yaw, v, a_obs, seen, dt, draws)
+            out = self.filter(fin, draws)
+            bad += self._lane_predictions(results, at, var, fin, out, batch, ids, valid)
+            keysets[at] = self.sets.keyset.data[var]
+            tracks.hyp[sl], tracks.pv[sl], tracks.pa[sl] = out.hyp, out.pv, out.pa
+        if L < len(ids):
+            cv = (n_hyp == 0).nonzero()[0]
+            turn = wrap_angle(yaw[cv] - tracks.yaw[slots[cv]]) / safe_dt[cv]
+            yaw_rate = _clip(np.where(seen[cv], turn, 0.0), -p.max_yaw_rate, p.max_yaw_rate)
+            bad += self._cv_predictions(results, cv, vid, x, y, yaw, v, yaw_rate, ids, valid)
+        # Tracks not in this list keep their state until track_timeout: a re-appearing
+        # track continues its filter.
+        tracks.stamp[slots], tracks.v[slots], tracks.yaw[slots] = now, v, raw_yaw
+        tracks.keyset[slots] = keysets
+        if not bad:
+            return CycleResult(results, rejected)
+        return _without(results, set(bad), valid, rejected)
+
+    def _lane_predictions(
+        self,
+        results: list[AgentPrediction | None],
+        at: NDArray[np.int64],
+        var: NDArray[np.int64],
+        fin: FilterInput,
+        out: FilterOutput,
+        batch: PathBatch,
+        ids: list[int],
+        valid: list[int],
+    ) -> list[int]:
+        """Trajectories of the lane agents ``at`` into ``results``; the agents that overflowed."""
+        valid_mode = np.arange(out.probs.shape[1])[None, :] < fin.n_hyp[:, None]
+        # A mode no particle holds moves at the agent's observed speed.
+        v_mode = np.where(out.probs > 0.0, out.v_mode, fin.v_obs[:, None])[valid_mode]
+        traj = self.trajectories(batch, v_mode)
+        bad = []
+        if not np.isfinite(traj.sum()):  # one sum is cheaper than a mask of every value
+            ok = np.isfinite(traj).all(axis=(1, 2))
+            bad = at[np.unique(np.repeat(np.arange(len(at)), fin.n_hyp)[~ok])].tolist()
+        agents = self._lane_results(at, var, fin.n_hyp, out.probs[valid_mode], traj, ids, valid)
+        if len(at) == len(results):
+            results[:] = agents
+        else:
+            for k, agent in zip(at.tolist(), agents, strict=True):
+                results[k] = agent
+        return bad
+
+    def _cv_predictions(
+        self,
+        results: list[AgentPrediction | None],
+        cv: NDArray[np.int64],
+        vid: NDArray[np.int64],
+        x: Array,
+        y: Array,
+        yaw: Array,
+        v: Array,
+        yaw_rate: Array,
+        ids: list[int],
+        valid: list[int],
+    ) -> list[int]:
+        """Constant-turn-rate modes of the agents ``cv`` (off every lane) into ``results``;
+        the agents that overflowed."""
+        traj = constant_turn_rate(x[cv], y[cv], yaw[cv], v[cv], yaw_rate, self.t)
+        rows = cv.tolist()
+        for j, k in enumerate(rows):
+            mode = ModePrediction("constant_velocity", 1.0, (), traj[j])
+            results[k] = AgentPrediction(ids[k], valid[k], self.sets.agent_lanes[vid[k]], (mode,))
+        finite = np.isfinite(traj).all(axis=(1, 2)).tolist()
+        return [k for k, ok in zip(rows, finite, strict=True) if not ok]
+
+    def _lane_results(
+        self,
+        at: NDArray[np.int64],
+        vid: NDArray[np.int64],
+        n_hyp: NDArray[np.int64],
+        probs: Array,
+        traj: Array,
+        ids: list[int],
+        valid: list[int],
+    ) -> list[AgentPrediction]:
+        """The lane-following agents' predictions, modes in their variant's order."""
+        sets = self.sets
+        vids, rows = vid.tolist(), at.tolist()
+        kinds = chain.from_iterable(map(sets.kinds.__getitem__, vids))
+        lanes = chain.from_iterable(map(sets.mode_lanes.__getitem__, vids))
+        modes = tuple(_tuples(ModePrediction, zip(kinds, probs.tolist(), lanes, list(traj), strict=True)))
+        ends = n_hyp.cumsum()
+        per_agent = map(modes.__getitem__, map(slice, (ends - n_hyp).tolist(), ends.tolist()))
+        agents = zip(
+            map(ids.__getitem__, rows),
+            map(valid.__getitem__, rows),
+            map(sets.agent_lanes.__getitem__, vids),
+            per_agent,
+            strict=True,
+        )
+        return list(_tuples(AgentPrediction, agents))
+
+    def _hypotheses(
+        self, x: Array, y: Array, yaw: Array, v: Array, slots: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], Array, NDArray[np.int64]]:
+        """Per agent: its variant (see HypothesisSets) and its first association row; plus
+        every association's arc length [m]."""
+        p = self.params
+        n = len(x)
+        if self.graph is None or n == 0:
+            return np.full(n, self.sets.empty, np.int64), np.zeros(0), np.zeros(n + 1, np.int64)
+        assoc = self.associate(x, y, yaw)
+        first = assoc.agent.searchsorted(np.arange(n + 1))
+        reach = np.maximum(p.min_distance, np.maximum(v, 0.0) * p.horizon)
+        bucket = np.ceil(np.maximum(assoc.s + reach[assoc.agent], 1.0) / p.distance_bucket).astype(
+            np.int64
+        )
+        combo = self._combinations(assoc, first, bucket, slots)
+        return self.sets.narrowed(combo, assoc.s, first), assoc.s, first
+
+    def _combinations(
+        self,
+        assoc: Association,
+        first: NDArray[np.int64],
+        bucket: NDArray[np.int64],
+        slots: NDArray[np.int64],
+    ) -> NDArray[np.int64]:
+        """Combination id of each agent. An agent's candidate lanes and buckets change only
+        every few metres, so agents whose signature is the one their track remembers keep its
+        combination; only the others are looked up (and remembered)."""
+        C = self.params.max_candidate_lanes
+        n = len(slots)
+        # Row k: agent k's candidate lanes, then their buckets (-1 where it has fewer).
+        cell = np.arange(len(assoc.agent)) + (assoc.agent * (2 * C) - first[assoc.agent])
+        signature = np.full(n * 2 * C, -1, np.int64)
+        signature[cell], signature[cell + C] = assoc.lane, bucket
+        signature = signature.reshape(n, 2 * C)
+        tracks = self._tracks
+        combo = tracks.combo[slots]
+        changed = ((combo < 0) | (signature != tracks.signature[slots]).any(axis=1)).nonzero()[0]
+        if len(changed):
+            lanes, buckets, bounds = assoc.lane.tolist(), bucket.tolist(), first.tolist()
+            combo[changed] = [
+                self.sets.combination(
+                    tuple(lanes[bounds[k] : bounds[k + 1]]), tuple(buckets[bounds[k] : bounds[k + 1]])
+                )
+                for k in changed.tolist()
+            ]
+            at = slots[changed]
+            tracks.signature[at], tracks.combo[at] = signature[changed], combo[changed]
+        return combo
+
+    def _particles(
+        self,
+        slots: NDArray[np.int64],
+        keyset: NDArray[np.int64],
+        n_hyp: NDArray[np.int64],
+        v_obs: Array,
+        seen: NDArray[np.bool_],
+        draws: Draws,
+    ) -> tuple[NDArray[np.int64], Array, Array]:
+        """The lane agents' particles (hypothesis, speed, acceleration) as their tracks left
+        them, moved to this cycle's hypotheses; new filters spread uniformly over them."""
+        tracks = self._tracks
+        old = tracks.keyset[slots]
+        hyp, pv, pa = tracks.hyp[slots], tracks.pv[slots], tracks.pa[slots]
+        fresh = (old < 0) | ~seen
+        moved = (~fresh & (old != keyset)).nonzero()[0]
+        if len(moved):
+            maps = list(map(self._remap, old[moved].tolist(), keyset[moved].tolist()))
+            hyp[moved] = remap_particles(maps, n_hyp[moved], hyp[moved], draws.remap[moved])
+        if fresh.any():
+            uniform = np.minimum((draws.hyp * n_hyp[:, None]).astype(np.int64), n_hyp[:, None] - 1)
+            hyp = np.where(fresh[:, None], uniform, hyp)
+            pv = np.where(fresh[:, None], v_obs[:, None], pv)
+            pa = np.where(fresh[:, None], 0.0, pa)
+        return hyp, pv, pa
+
+    def _remap(self, old: int, new: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        mapping = self._remaps.get((old, new))
+        if mapping is None:
+            if len(self._remaps) > _REMAP_CACHE_LIMIT:
+                self._remaps.clear()
+            keysets = self.sets.keysets
+            mapping = self._remaps[(old, new)] = remap_table(keysets[old], keysets[new])
+        return mapping
 
     def _filter_input(
         self,
-        rows: list[int],
-        per_agent: list[_AgentHyps],
+        at: NDArray[np.int64],
+        vid: NDArray[np.int64],
+        slots: NDArray[np.int64],
         assoc_s: Array,
-        prev: list[_Track | None],
+        first: NDArray[np.int64],
         x: Array,
         y: Array,
         yaw: Array,
@@ -477,75 +798,35 @@ class Predictor:
         dt: Array,
         draws: Draws,
     ) -> tuple[FilterInput, PathBatch]:
+        """``at``: the lane agents; ``vid``, ``slots``: their variants and track slots."""
         p = self.params
-        L, P = len(rows), p.particles
-        at = np.fromiter(rows, np.int64, L)  # indexing with an array, not a list, is cheap
-        mine = [per_agent[k] for k in rows]
-        n_hyp = np.fromiter([len(ah.hyps) for ah in mine], np.int64, L)
+        sets = self.sets
+        L = len(at)
+        n_hyp = sets.count.data[vid]
         H = int(n_hyp.max())
-        lik = np.zeros((L, H))
-        zeros_i, zeros_f = np.zeros(P, np.int64), np.zeros(P)
-        hyp_rows, pv_rows, pa_rows = [], [], []
-        fresh = np.zeros(L, bool)
-        for r, (k, ah) in enumerate(zip(rows, mine, strict=True)):
-            tr = prev[k]
-            keys = ah.keys
-            if tr is None or tr.hyp is None or not seen[k]:
-                fresh[r] = True
-                hyp_rows.append(zeros_i)
-                pv_rows.append(zeros_f)
-                pa_rows.append(zeros_f)
-                continue
-            if tr.keys == keys:
-                hyp_rows.append(tr.hyp)
-            else:
-                pair = (tr.keys, keys)
-                mapping = self._remaps.get(pair)
-                if mapping is None:
-                    if len(self._remaps) > _REMAP_CACHE_LIMIT:
-                        self._remaps.clear()
-                    mapping = self._remaps[pair] = remap_table(*pair)
-                hyp_rows.append(remap_particles(*mapping, len(keys), tr.hyp, draws.remap[r]))
-            pv_rows.append(tr.pv)
-            pa_rows.append(tr.pa)
-        # One C-level concatenation each: np.stack pays Python overhead per row.
-        hyp = np.concatenate(hyp_rows).reshape(L, P)
-        pv = np.concatenate(pv_rows).reshape(L, P)
-        pa = np.concatenate(pa_rows).reshape(L, P)
+        # Each mode's cell in the (L, H) tables and its place in the variants' columns.
+        start = n_hyp.cumsum() - n_hyp
+        mode = np.arange(int(n_hyp.sum()))
+        cell = mode + (np.arange(0, L * H, H) - start).repeat(n_hyp)
+        pos = mode + (sets.start.data[vid] - start).repeat(n_hyp)
+        agents = at.repeat(n_hyp)
         v_rows = v[at]
-        if fresh.any():
-            # New tracks: particles spread uniformly over the hypotheses at the observed speed.
-            uniform = np.minimum(
-                (draws.hyp * n_hyp[:, None]).astype(np.int64), n_hyp[:, None] - 1
-            )
-            hyp = np.where(fresh[:, None], uniform, hyp)
-            pv = np.where(fresh[:, None], v_rows[:, None], pv)
-            pa = np.where(fresh[:, None], 0.0, pa)
-        hyps = list(chain.from_iterable([ah.hyps for ah in mine]))
-        row_of_mode = np.repeat(np.arange(L), n_hyp)
-        col = np.arange(len(hyps)) - np.repeat(np.cumsum(n_hyp) - n_hyp, n_hyp)
-        agents = at[row_of_mode]
+        hyp, pv, pa = self._particles(slots, sets.keyset.data[vid], n_hyp, v_rows, seen[at], draws)
+        # Each mode's Hypothesis: the reference's trajectories walk its own table.
+        hyps = list(chain.from_iterable(map(sets.hyps.__getitem__, vid.tolist())))
         batch = self._paths.batch(
-            hyps,
-            np.concatenate([ah.rows for ah in mine]),
-            assoc_s[
-                np.concatenate([ah.cand for ah in mine])
-                + np.repeat(np.fromiter([ah.first for ah in mine], np.int64, L), n_hyp)
-            ],
+            hyps, sets.rows.data[pos], assoc_s[sets.cand.data[pos] + first[agents]]
         )
-        s0, dist, dyaw = self.fit_pose(batch, x[agents], y[agents], yaw[agents])
-        batch = replace(batch, s0=s0)
-        lik[row_of_mode, col] = np.exp(
-            -0.5 * (dist / p.sigma_pose) ** 2 - 0.5 * (dyaw / p.sigma_heading) ** 2
-        )
+        batch.s0, dist, dyaw, batch.row = self.fit_pose(batch, x[agents], y[agents], yaw[agents])
+        lik = np.zeros(L * H)
+        lik[cell] = np.exp(-0.5 * (dist / p.sigma_pose) ** 2 - 0.5 * (dyaw / p.sigma_heading) ** 2)
         # Drivers keep their speed unless a curve, a lower limit or a line ahead makes them slow.
-        v_exp = np.minimum(self.expected_speeds(batch), np.maximum(v[agents], 0.0))
-        v_exp_table = np.zeros((L, H))
-        v_exp_table[row_of_mode, col] = v_exp
+        v_exp = np.zeros(L * H)
+        v_exp[cell] = np.minimum(self.expected_speeds(batch), np.maximum(v[agents], 0.0))
         return FilterInput(
             n_hyp,
-            lik,
-            v_exp_table,
+            lik.reshape(L, H),
+            v_exp.reshape(L, H),
             np.maximum(v_rows, 0.0),
             a_obs[at],
             seen[at],
@@ -568,59 +849,94 @@ class Predictor:
         )
 
     def expected_speeds(self, batch: PathBatch) -> Array:
-        return expected_speeds(batch, self.params.comfort_decel)
+        return expected_speeds(batch)
 
     def fit_pose(
         self, batch: PathBatch, x: Array, y: Array, yaw: Array
-    ) -> tuple[Array, Array, Array]:
+    ) -> tuple[Array, Array, Array, NDArray[np.int64]]:
         return fit_pose(batch, x, y, yaw, POSE_WINDOW)
 
     def filter(self, f: FilterInput, d: Draws) -> FilterOutput:
-        """Rejuvenate, predict, weight, resample: all tracks at once."""
+        """Rejuvenate, predict, weight, resample: all tracks at once (in place where a
+        temporary would cost an allocation per step)."""
         p = self.params
         L, P = f.hyp.shape
         H = f.lik.shape[1]
-        redraw = np.minimum((d.hyp * f.n_hyp[:, None]).astype(np.int64), f.n_hyp[:, None] - 1)
-        hyp = np.where(d.rejuvenate < p.rejuvenation, redraw, f.hyp)
+        # Only the few re-drawn particles (rejuvenation, 10 %) are computed.
+        redrawn = (d.rejuvenate < p.rejuvenation).ravel().nonzero()[0]
+        n = f.n_hyp[redrawn // P]
+        hyp = f.hyp.copy()
+        hyp.ravel()[redrawn] = np.minimum((d.hyp.ravel()[redrawn] * n).astype(np.int64), n - 1)
         # Flat indices into the (L, H) tables: cheaper than take_along_axis on small arrays.
-        flat = (np.arange(L)[:, None] * H + hyp).ravel()
-        v_exp = f.v_exp.ravel()[flat].reshape(L, P)
-        a = (
-            _clip((v_exp - f.pv) / p.relax_time, -p.max_decel, p.max_accel)
-            + p.accel_noise * d.accel
-        )
-        v = np.maximum(f.pv + a * f.dt[:, None] + p.speed_noise * d.speed, 0.0)
-        # One exp of the summed exponents: the product of the two consistencies.
-        expo = ((v - f.v_obs[:, None]) / p.sigma_speed) ** 2 + np.where(
-            f.has_a[:, None], ((a - f.a_obs[:, None]) / p.sigma_accel) ** 2, 0.0
-        )
-        w = f.lik.ravel()[flat].reshape(L, P) * np.exp(-0.5 * expo)
-        total = w.sum(axis=1, keepdims=True)
-        w = np.where(total > 0.0, w / np.where(total > 0.0, total, 1.0), 1.0 / P)
+        flat = (hyp + np.arange(0, L * H, H)[:, None]).ravel()
+        # Each particle's hypothesis' expected speed and pose consistency, in one gather.
+        pair = np.empty((L * H, 2))
+        pair[:, 0], pair[:, 1] = f.v_exp.ravel(), f.lik.ravel()
+        v_exp, lik = pair.take(flat, axis=0).T
+        a, v = self._move(f, d, v_exp.reshape(L, P))
+        w = self._weights(f, a, v, lik.reshape(L, P))
         probs = np.bincount(flat, w.ravel(), L * H).reshape(L, H)
         vsum = np.bincount(flat, (w * v).ravel(), L * H).reshape(L, H)
         v_mode = np.where(probs > 0.0, vsum / np.where(probs > 0.0, probs, 1.0), 0.0)
-        idx = (systematic_resample(w, d.resample) + np.arange(L)[:, None] * P).ravel()
+        idx = systematic_resample(w, d.resample)
         return FilterOutput(
             probs,
             v_mode,
-            hyp.ravel()[idx].reshape(L, P),
-            v.ravel()[idx].reshape(L, P),
-            a.ravel()[idx].reshape(L, P),
+            hyp.take(idx).reshape(L, P),
+            v.take(idx).reshape(L, P),
+            a.take(idx).reshape(L, P),
         )
+
+    def _move(self, f: FilterInput, d: Draws, v_exp: Array) -> tuple[Array, Array]:
+        """Each particle's acceleration (relaxing towards its hypothesis' speed, plus noise)
+        and its speed one ``dt`` later."""
+        p = self.params
+        a = v_exp - f.pv
+        a /= p.relax_time
+        _clip(a, -p.max_decel, p.max_accel, out=a)
+        a += p.accel_noise * d.accel
+        v = a * f.dt[:, None]
+        v += f.pv
+        v += p.speed_noise * d.speed
+        np.maximum(v, 0.0, out=v)
+        return a, v
+
+    def _weights(self, f: FilterInput, a: Array, v: Array, lik: Array) -> Array:
+        """Normalised weights: pose x heading consistency times the speed and acceleration
+        ones, the product as one exp of the summed exponents."""
+        p = self.params
+        expo = _scaled_square(v - f.v_obs[:, None], p.sigma_speed)
+        accel = _scaled_square(a - f.a_obs[:, None], p.sigma_accel)
+        if not f.has_a.all():
+            accel[~f.has_a] = 0.0
+        expo += accel
+        expo *= -0.5
+        w = np.exp(expo, out=expo)
+        w *= lik
+        total = w.sum(axis=1, keepdims=True)
+        if (total > 0.0).all():
+            w /= total
+            return w
+        return np.where(total > 0.0, w / np.where(total > 0.0, total, 1.0), 1.0 / w.shape[1])
 
     def trajectories(self, batch: PathBatch, v: Array) -> Array:
         """(modes, points, 5) timed trajectories along each mode's path, all modes at once."""
         p = self.params
         t = self.t
         v0 = np.maximum(v, 0.0)
-        decel = stopping_decel(v0, batch.stop_s - batch.s0, p.max_decel)
-        # Most modes keep their speed; only the braking ones need the stopping profile.
-        s = batch.s0[:, None] + v0[:, None] * t[None, :]
-        vel = np.repeat(v0[:, None], len(t), axis=1)
-        brake = np.flatnonzero(decel > 0.0)
-        if len(brake):
-            v0b, db = v0[brake], decel[brake]
+        out = np.empty((len(v0), len(t), 5))
+        out[..., 0] = t
+        vel = out[..., 4]
+        vel[...] = v0[:, None]
+        s = v0[:, None] * t[None, :]
+        s += batch.s0[:, None]
+        # Most modes keep their speed; only stop modes may need the stopping profile.
+        dist = batch.stop_s - batch.s0
+        stops = np.isfinite(dist).nonzero()[0]
+        if len(stops):
+            decel = stopping_decel(v0[stops], dist[stops], p.max_decel)
+            brake, db = stops[decel > 0.0], decel[decel > 0.0]
+            v0b = v0[brake]
             t_stop = v0b / db
             tt = np.minimum(t[None, :], t_stop[:, None])
             s[brake] = batch.s0[brake, None] + v0b[:, None] * tt - 0.5 * db[:, None] * tt**2
@@ -630,18 +946,23 @@ class Predictor:
                 np.maximum(v0b[:, None] - db[:, None] * t[None, :], 0.0),
             )
         end = batch.length[:, None]
-        vel = np.where(s >= end, 0.0, vel)  # a dead end: the mode waits there
-        s = _clip(s, 0.0, end)
-        # Paths side by side on one axis so that one interp serves them all; s stays within
+        vel[s >= end] = 0.0  # a dead end: the mode waits there
+        _clip(s, 0.0, end, out=s)
+        # Paths side by side on one axis so that one search serves them all; s stays within
         # [0, length], so the query stays on the mode's own path.
-        q = (s + batch.base[:, None]).ravel()
-        gs, col = batch.gs, batch.columns
-        out = np.empty(s.shape + (5,))
-        out[..., 0] = t[None, :]
-        out[..., 1] = np.interp(q, gs, col[1]).reshape(s.shape)
-        out[..., 2] = np.interp(q, gs, col[2]).reshape(s.shape)
-        out[..., 3] = _wrap_path_angle(np.interp(q, gs, col[3]).reshape(s.shape))
-        out[..., 4] = vel
+        s += batch.base[:, None]
+        q = s.ravel()
+        # One interpolation of the row numbers finds every query's segment (np.interp's search
+        # is fast on queries sorted within each mode, unlike searchsorted's); x, y and yaw then
+        # follow np.interp's own formula.
+        paths = batch.paths
+        knots = paths.knots.take(np.interp(q, paths.gs, paths.index).astype(np.int64), axis=0)
+        dq = q - knots[:, 0]
+        rows = out.reshape(-1, 5)
+        for c in (1, 2, 3):
+            value = knots[:, 3 + c] * dq
+            value += knots[:, c]
+            rows[:, c] = value if c < 3 else _wrap_path_angle(value)
         return out
 
 
@@ -654,17 +975,15 @@ def stopping_decel(v0: Array, distance: Array, max_decel: float) -> Array:
     return np.where(at_line, max_decel, np.minimum(need, max_decel))
 
 
-def expected_speeds(batch: PathBatch, comfort_decel: float) -> Array:
+def expected_speeds(batch: PathBatch) -> Array:
     """Speed [m/s] a driver on each mode's path has at its ``s0``: the lowest of every upcoming
-    target speed plus what comfortable braking over the distance to it allows."""
-    local_first = np.cumsum(batch.count) - batch.count
-    rows = np.repeat(batch.first - local_first, batch.count) + np.arange(int(batch.count.sum()))
-    s, vt = batch.columns[0][rows], batch.columns[4][rows]
-    start = np.repeat(batch.s0, batch.count)
-    allowed = np.sqrt(vt**2 + 2.0 * comfort_decel * np.maximum(s - start, 0.0))
-    behind = s < start
-    behind[local_first + batch.count - 1] = False  # the last point always counts: no empty groups
-    return np.minimum.reduceat(np.where(behind, np.inf, allowed), local_first)
+    target speed plus what comfortable braking over the distance to it allows. As the square
+    root is monotonic, that is one look-up of the path tables' speed bound at the first point
+    at or after ``s0`` (the pose fit's segment start, or the next point)."""
+    paths = batch.paths
+    ahead = batch.row + (paths.columns[0].take(batch.row) < batch.s0)
+    room = paths.speed_bound.take(ahead) - 2.0 * paths.comfort_decel * batch.s0
+    return np.sqrt(np.maximum(room, 0.0))
 
 
 # [m] behind and ahead of the associated position where the agent is looked for on a path:
@@ -674,48 +993,62 @@ POSE_WINDOW = (5.0, 25.0)
 
 def fit_pose(
     batch: PathBatch, x: Array, y: Array, yaw: Array, window: tuple[float, float]
-) -> tuple[Array, Array, Array]:
+) -> tuple[Array, Array, Array, NDArray[np.int64]]:
     """Project each mode's agent onto its path near ``batch.s0``: (s [m], distance [m], yaw
-    difference [rad]) per mode. Only the segments overlapping the window are looked at."""
-    cs, cx, cy = batch.columns[0], batch.columns[1], batch.columns[2]
+    difference [rad], segment's first row) per mode. Only the segments overlapping the
+    window are looked at."""
+    paths = batch.paths
     M = len(batch.count)
-    gs = batch.gs
+    gs = paths.gs
     last_seg = batch.first + batch.count - 2
-    k_lo = np.searchsorted(gs, batch.base + batch.s0 - window[0], side="left") - 1
-    k_hi = np.searchsorted(gs, batch.base + batch.s0 + window[1], side="right") - 1
+    at = batch.base + batch.s0
+    k_lo = gs.searchsorted(at - window[0], side="left") - 1
+    k_hi = gs.searchsorted(at + window[1], side="right") - 1
     k_lo = _clip(k_lo, batch.first, last_seg)
     k_hi = _clip(k_hi, k_lo, last_seg)
     n = k_hi - k_lo + 1
-    mode = np.repeat(np.arange(M), n)
-    seg = np.repeat(k_lo, n) + np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-    ax, ay = cx[seg], cy[seg]
-    dx, dy = cx[seg + 1] - ax, cy[seg + 1] - ay
-    px, py = x[mode] - ax, y[mode] - ay
-    t = _clip((px * dx + py * dy) / np.maximum(dx * dx + dy * dy, 1e-12), 0.0, 1.0)
-    d = np.hypot(px - t * dx, py - t * dy)
-    start = np.cumsum(n) - n
+    start = n.cumsum() - n
+    mode = np.arange(M).repeat(n)
+    seg = np.arange(int(n.sum())) + (k_lo - start).repeat(n)
+    ax, ay, dx, dy, len2 = paths.segments.take(seg, axis=0).T
+    px, py = x.take(mode) - ax, y.take(mode) - ay
+    t = px * dx
+    t += py * dy
+    t /= len2
+    _clip(t, 0.0, 1.0, out=t)
+    px -= t * dx
+    py -= t * dy
+    d2 = px * px
+    d2 += py * py  # squared distances: the root only for each mode's best
     # First segment of each mode reaching the mode's minimum distance.
-    hits = np.flatnonzero(d == np.repeat(np.minimum.reduceat(d, start), n))
-    best = hits[np.searchsorted(hits, start)]
-    sa = cs[seg[best]]
-    s = sa + t[best] * (cs[seg[best] + 1] - sa)
-    dyaw = _wrap_path_angle(yaw - np.arctan2(dy[best], dx[best]))
-    return s, d[best], dyaw
+    hits = (d2 == np.minimum.reduceat(d2, start).repeat(n)).nonzero()[0]
+    best = hits[hits.searchsorted(start)]
+    k = seg[best]
+    s = paths.columns[0][k] + t[best] * paths.ds[k]
+    dyaw = _wrap_path_angle(yaw - paths.yaw[k])
+    return s, np.sqrt(d2[best]), dyaw, k
 
 
 def systematic_resample(weights: Array, offsets: Array) -> NDArray[np.int64]:
-    """Row-wise systematic resampling of ``(L, P)`` normalised weights, offsets ``(L,)`` in [0, 1).
+    """Row-wise systematic resampling of ``(L, P)`` normalised weights, offsets ``(L,)`` in
+    [0, 1): the chosen particles as indices into ``weights.ravel()``, row after row.
 
     Index i of row r is the first j with ``(offsets[r] + i) / P < cumsum(weights[r])[j]``, as
     in filterpy's loop; computed by counting how many positions fall below each cumulative
     weight (the same up to a rounding tie at the last bit).
     """
     L, P = weights.shape
-    below = _clip(np.ceil(np.cumsum(weights, axis=1) * P - offsets[:, None]), 0, P)
+    below = weights.cumsum(axis=1)
+    below *= P
+    below -= offsets[:, None]
+    np.ceil(below, out=below)  # >= 0 already: the offsets are under 1
+    np.minimum(below, P, out=below)
     below[:, -1] = P  # every position is below the total, even if it rounds under 1
-    counts = below.astype(np.int64)
-    counts[:, 1:] -= counts[:, :-1].copy()
-    return np.repeat(np.broadcast_to(np.arange(P), (L, P)).ravel(), counts.ravel()).reshape(L, P)
+    below = below.astype(np.int64)
+    counts = np.empty_like(below)  # positions per weight
+    counts[:, 0] = below[:, 0]
+    np.subtract(below[:, 1:], below[:, :-1], out=counts[:, 1:])
+    return np.arange(L * P).repeat(counts.ravel())
 
 
 def constant_turn_rate(x: Array, y: Array, yaw: Array, v: Array, omega: Array, t: Array) -> Array:

@@ -5,6 +5,7 @@ Everything here is pure: arrays built once per map, queries vectorised across ag
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,8 +24,32 @@ def _clip(a, lo, hi):
 _OFFSET = 1 << 20  # grid indices shifted positive so (ix, iy) packs into one int64
 
 
-@dataclass(frozen=True)
-class Association:
+class _CellIndex:
+    """Segments listed per grid key (a cell or a block of cells), keys sorted."""
+
+    def __init__(self, keys: NDArray[np.int64], start: NDArray[np.int64], seg: NDArray[np.int64]) -> None:
+        self.keys, self.start, self.seg = keys, start, seg
+        self.count = np.diff(np.append(start, len(seg)))
+
+    def lookup(
+        self, q: NDArray[np.int64], q_agent: NDArray[np.int64]
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(agent, segment) pairs: every segment listed under each query key."""
+        pos = np.minimum(self.keys.searchsorted(q), max(len(self.keys) - 1, 0))
+        hit = self.keys[pos] == q if len(self.keys) else np.zeros(len(q), bool)
+        starts = np.where(hit, self.start[pos], 0)
+        counts = np.where(hit, self.count[pos], 0)
+        within = np.arange(int(counts.sum())) - (counts.cumsum() - counts).repeat(counts)
+        return q_agent.repeat(counts), self.seg[starts.repeat(counts) + within]
+
+
+def _index(pairs: NDArray[np.int64]) -> _CellIndex:
+    """The index of sorted, unique (key, segment) rows."""
+    keys, start = np.unique(pairs[:, 0], return_index=True)
+    return _CellIndex(keys, start, pairs[:, 1].copy())
+
+
+class Association(NamedTuple):
     """Agent-to-lane candidates, one row per pair, sorted by agent then by cost."""
 
     agent: NDArray[np.int64]
@@ -129,16 +154,25 @@ class LaneGraph:
         self.seg_s0 = np.concatenate(s0)
         d = self.seg_b - self.seg_a
         self.seg_len = np.hypot(d[:, 0], d[:, 1])
-        self._seg_ax, self._seg_ay = self.seg_a[:, 0].copy(), self.seg_a[:, 1].copy()
-        self._seg_dx, self._seg_dy = d[:, 0].copy(), d[:, 1].copy()
-        self._seg_len2 = np.maximum(self.seg_len**2, 1e-12)
         self.seg_yaw = np.arctan2(d[:, 1], d[:, 0])
+        # What association reads of each candidate segment, side by side: one gather of rows
+        # fetches them all.
+        self._seg_rows = np.column_stack(
+            (self.seg_a, d, np.maximum(self.seg_len**2, 1e-12), self.seg_yaw)
+        )
 
     def _cell_key(self, x: Array, y: Array) -> NDArray[np.int64]:
         # Clipped into the grid's index range: far-away agents land in an empty border cell.
         ix = _clip(np.floor(x / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
         iy = _clip(np.floor(y / self.cell), -_OFFSET, _OFFSET - 1).astype(np.int64) + _OFFSET
         return ix * (2 * _OFFSET) + iy
+
+    def _block_key(self, x: Array, y: Array) -> NDArray[np.int64]:
+        """Key of the cell half a cell below and left of each point (clipped like
+        ``_cell_key``), for x and y at once; the key is exact in floating point (< 2^42)."""
+        ij = _clip(np.floor(np.array((x, y)) / self.cell - 0.5), -_OFFSET - 1, _OFFSET - 1)
+        ij += _OFFSET
+        return (ij[0] * (2 * _OFFSET) + ij[1]).astype(np.int64)
 
     def _build_grid(self) -> None:
         # Sample every segment at a quarter cell so that a segment is listed in each cell it
@@ -151,10 +185,11 @@ class LaneGraph:
         pts = self.seg_a[seg] + t[:, None] * (self.seg_b[seg] - self.seg_a[seg])
         keys = self._cell_key(pts[:, 0], pts[:, 1])
         pairs = np.unique(np.column_stack((keys, seg)), axis=0)
-        self._grid_keys, starts = np.unique(pairs[:, 0], return_index=True)
-        self._grid_start = starts
-        self._grid_end = np.append(starts[1:], len(pairs))
-        self._grid_seg = pairs[:, 1]
+        self._grid = _index(pairs)
+        # The same per 2 x 2 block of cells, keyed by its lower-left cell: the usual lookup
+        # (a disk within half a cell) is then one block, each segment in it listed once.
+        blocks = np.concatenate([pairs - [dx * 2 * _OFFSET + dy, 0] for dx in (0, 1) for dy in (0, 1)])
+        self._blocks = _index(np.unique(blocks, axis=0))
 
     def associate(
         self,
@@ -168,55 +203,45 @@ class LaneGraph:
     ) -> Association:
         """Candidate lanes of every agent within ``max_distance`` [m] and ``max_heading`` [rad]."""
         x, y, yaw = (np.asarray(v, dtype=float) for v in (x, y, yaw))
-        base = self._cell_key(x, y)
         if max_distance <= 0.5 * self.cell:
-            # The disk fits in the 2 x 2 cells on the agent's side of its own cell.
-            fx = x / self.cell - np.floor(x / self.cell)
-            fy = y / self.cell - np.floor(y / self.cell)
-            sx = np.where(fx < 0.5, -1, 1) * 2 * _OFFSET
-            sy = np.where(fy < 0.5, -1, 1)
-            q = np.column_stack((base, base + sx, base + sy, base + sx + sy)).ravel()
-            q_agent = np.repeat(np.arange(len(x)), 4)
+            # The disk fits in the 2 x 2 cells on the agent's side of its own cell: the block
+            # whose lower-left cell is the one half a cell below and left of the agent.
+            q, q_agent, grid = self._block_key(x, y), np.arange(len(x)), self._blocks
         else:
             reach = int(np.ceil(max_distance / self.cell))
             offs = np.arange(-reach, reach + 1)
             dx, dy = np.meshgrid(offs, offs, indexing="ij")
+            base = self._cell_key(x, y)
             q = (base[:, None] + (dx.ravel() * 2 * _OFFSET + dy.ravel())[None, :]).ravel()
-            q_agent = np.repeat(np.arange(len(x)), dx.size)
-        pos = _clip(np.searchsorted(self._grid_keys, q), 0, max(len(self._grid_keys) - 1, 0))
-        hit = self._grid_keys[pos] == q
-        starts = np.where(hit, self._grid_start[pos], 0)
-        counts = np.where(hit, self._grid_end[pos] - self._grid_start[pos], 0)
-        total = int(counts.sum())
-        agent = np.repeat(q_agent, counts)
-        within = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-        seg = self._grid_seg[np.repeat(starts, counts) + within]
-        # Flat coordinate columns: a handful of 1-D gathers instead of (n, 2) ones.
-        dx, dy = self._seg_dx[seg], self._seg_dy[seg]
-        px, py = x[agent] - self._seg_ax[seg], y[agent] - self._seg_ay[seg]
-        t = _clip((px * dx + py * dy) / self._seg_len2[seg], 0.0, 1.0)
-        dist = np.hypot(px - t * dx, py - t * dy)
-        dyaw = wrap_angle(yaw[agent] - self.seg_yaw[seg])
-        ok = (dist <= max_distance) & (np.abs(dyaw) <= max_heading)
-        agent, seg, t, dist, dyaw = agent[ok], seg[ok], t[ok], dist[ok], dyaw[ok]
-        lane = self.seg_lane[seg]
-        cost = dist / max_distance + np.abs(dyaw) / max_heading
-        order = np.lexsort((cost, lane, agent))
-        agent, lane, seg, t, dist, dyaw, cost = (
-            v[order] for v in (agent, lane, seg, t, dist, dyaw, cost)
-        )
-        first = np.ones(len(agent), bool)
-        first[1:] = (agent[1:] != agent[:-1]) | (lane[1:] != lane[:-1])
-        agent, lane, seg, t, dist, dyaw, cost = (
-            v[first] for v in (agent, lane, seg, t, dist, dyaw, cost)
-        )
-        order = np.lexsort((cost, agent))
-        agent, lane, seg, t, dist, dyaw = (v[order] for v in (agent, lane, seg, t, dist, dyaw))
-        group_start = np.searchsorted(agent, agent, side="left")
-        rank = np.arange(len(agent)) - group_start
-        keep = rank < max_candidates
-        s = self.seg_s0[seg] + t * self.seg_len[seg]
-        return Association(agent[keep], lane[keep], s[keep], dist[keep], dyaw[keep])
+            q_agent, grid = np.repeat(np.arange(len(x)), dx.size), self._grid
+        agent, seg = grid.lookup(q, q_agent)
+        ax, ay, dx, dy, len2, seg_yaw = self._seg_rows.take(seg, axis=0).T
+        px, py = x.take(agent) - ax, y.take(agent) - ay
+        t = _clip((px * dx + py * dy) / len2, 0.0, 1.0)
+        px -= t * dx
+        py -= t * dy
+        dist2 = px * px + py * py
+        dyaw = wrap_angle(yaw.take(agent) - seg_yaw)
+        ok = ((dist2 <= max_distance**2) & (np.abs(dyaw) <= max_heading)).nonzero()[0]
+        # From here on, index arrays into ``ok`` are sorted and filtered, not the columns.
+        dist = np.sqrt(dist2[ok])
+        agent_ok, lane_ok = agent[ok], self.seg_lane[seg[ok]]
+        cost = dist / max_distance + np.abs(dyaw[ok]) / max_heading
+        # The best segment of each (agent, lane), then each agent's lanes best first.
+        pair = agent_ok * len(self.ids) + lane_ok
+        order = np.lexsort((cost, pair))
+        pair = pair[order]
+        first = np.ones(len(order), bool)
+        first[1:] = pair[1:] != pair[:-1]
+        best = order[first]
+        best = best[np.lexsort((cost[best], agent_ok[best]))]
+        a = agent_ok[best]
+        rank = np.arange(len(a)) - a.searchsorted(a, side="left")
+        best = best[rank < max_candidates]
+        rows = ok[best]
+        sg = seg[rows]
+        s_along = self.seg_s0[sg] + t[rows] * self.seg_len[sg]
+        return Association(agent[rows], self.seg_lane[sg], s_along, dist[best], dyaw[rows])
 
     # -- hypotheses ----------------------------------------------------------------
     def _heading_change(self, lane: int) -> float:
