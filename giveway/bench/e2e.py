@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.table import Table
 
 from giveway.bench.floor import HOPS, measure_floor
-from giveway.bench.pipeline import Stack, run_pipeline
+from giveway.bench.pipeline import run_pipeline, start_stack
 from giveway.bench.scene import SyntheticScene
 from giveway.runtime.params import load_params
 from giveway.services.fsm import core as fsm_core
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         for n in counts:
             console.print(f"[bold]{n} agents[/]: compute, pipeline, floor ...")
             compute, ratio, identical = measure_compute(n)
-            stack = Stack(str(Path(logdir) / str(n)))
+            stack = start_stack(str(Path(logdir) / str(n)))
             try:
                 time.sleep(2.0)  # let the services open their sessions before the map is latched
                 pipe = run_pipeline(stack, n, rate=args.rate, seconds=args.seconds)
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                 sizes = [pipe.sizes[h] for h in HOPS]
                 floor = measure_floor(stack.endpoint, sizes, rate=args.rate, seconds=args.seconds)
             finally:
-                stack.close()
+                stack.stop()
             result["agents"][str(n)] = {
                 "compute_ms": compute,
                 "e2e_ms": {"p50": pipe.percentile(50), "p99": pipe.percentile(99),

@@ -13,7 +13,8 @@ import sys
 import tempfile
 from dataclasses import dataclass
 
-from giveway.bench.pipeline import Stack, _rss_mb, run_pipeline
+from giveway.bench.pipeline import run_pipeline, start_stack
+from giveway.sim.stack import rss_mb
 
 
 @dataclass(frozen=True)
@@ -74,13 +75,13 @@ def run_load(
     agents: int, rate: float, seconds: float, *, warmup: float = 3.0, logdir: str | None = None
 ) -> LoadReport:
     logdir = logdir or tempfile.mkdtemp(prefix="giveway-load-")
-    stack = Stack(logdir)
+    stack = start_stack(logdir)
     try:
         result = run_pipeline(stack, agents, rate=rate, seconds=seconds, warmup=warmup)
         exit_codes = {name: proc.poll() for name, proc in stack.procs.items()}
-        router_peak = _rss_mb(stack.procs["router"].pid, "VmHWM")
+        router_peak = rss_mb(stack.procs["router"].pid, "VmHWM")
     finally:
-        stack.close()
+        stack.stop()
     samples = result.rss_samples
     # run_pipeline samples RSS once a second from the first cycle, warm-up included.
     settled = samples[min(int(warmup), len(samples) - 1)] if samples else {}

@@ -6,12 +6,10 @@ receives the behaviour state that answers each object list (matched by the
 ``source_seq`` the chain carries) and records the time in between.
 """
 
-import os
-import subprocess
-import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -19,57 +17,18 @@ from giveway.bench.scene import SyntheticScene
 from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import encode
 from giveway.schemas.v1 import BehaviorState
-from giveway.sim.stack import free_port, wait_for_port
+from giveway.sim.stack import Stack
 
-SERVICES = ("prediction", "decider", "fsm")
-
-
-class Stack:
-    """A router and the three per-cycle services as child processes."""
-
-    def __init__(self, logdir: str) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.procs: dict[str, subprocess.Popen] = {}
-        self._logs = []
-        os.makedirs(logdir, exist_ok=True)
-        self._start("router", ["router", "--listen", self.endpoint], logdir)
-        wait_for_port(self.endpoint, self.procs["router"])
-        for name in SERVICES:
-            self._start(name, [name, "serve", "--connect", self.endpoint], logdir)
-
-    def _start(self, name: str, args: list[str], logdir: str) -> None:
-        log = open(os.path.join(logdir, f"{name}.log"), "w")
-        self._logs.append(log)
-        self.procs[name] = subprocess.Popen([sys.executable, "-m", "giveway.cli", *args], stdout=log,
-                                            stderr=subprocess.STDOUT)
-
-    def rss_mb(self) -> dict[str, float]:
-        return {name: _rss_mb(proc.pid) for name, proc in self.procs.items() if name != "router"}
-
-    def peak_rss_mb(self) -> dict[str, float]:
-        return {name: _rss_mb(proc.pid, "VmHWM") for name, proc in self.procs.items() if name != "router"}
-
-    def close(self) -> None:
-        for proc in self.procs.values():
-            proc.terminate()
-        for proc in self.procs.values():
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-        for log in self._logs:
-            log.close()
-
-
-def _rss_mb(pid: int, field_name: str = "VmRSS") -> float:
+def start_stack(logdir: str) -> Stack:
+    """A router and the three per-cycle services with their own defaults; the benchmark
+    publishes the map itself."""
+    stack = Stack(Path(logdir), settings={})
     try:
-        with open(f"/proc/{pid}/status") as status:
-            for line in status:
-                if line.startswith(field_name + ":"):
-                    return int(line.split()[1]) / 1024.0
-    except FileNotFoundError:
-        pass
-    return float("nan")
+        stack.start(None)
+    except BaseException:
+        stack.stop()
+        raise
+    return stack
 
 
 @dataclass
@@ -143,6 +102,6 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
             sub.undeclare()
         with lock:
             latencies = [(arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in arrived_at]
-        return RunResult(latencies, len(sent_at), sizes, rss, stack.peak_rss_mb())
+        return RunResult(latencies, len(sent_at), sizes, rss, stack.rss_mb("VmHWM"))
     finally:
         node.close()

@@ -42,11 +42,32 @@ def wait_for_port(endpoint: str, proc: subprocess.Popen, timeout: float = 20.0) 
     raise TimeoutError(f"nothing listens on {endpoint} after {timeout} s")
 
 
+def rss_mb(pid: int, field: str = "VmRSS") -> float:
+    """[MiB] a process's resident memory (``VmHWM``: its peak), nan if it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            for line in status:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1]) / 1024.0
+    except FileNotFoundError:
+        pass
+    return float("nan")
+
+
 class Stack:
-    def __init__(self, logdir: Path, *, vehicle: str = "ego") -> None:
+    """``settings``: extra command-line arguments per service (default: the closed loop's)."""
+
+    def __init__(
+        self,
+        logdir: Path,
+        *,
+        vehicle: str = "ego",
+        settings: dict[str, tuple[str, ...]] = SERVICE_SETTINGS,
+    ) -> None:
         self.logdir = Path(logdir)
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.vehicle = vehicle
+        self.settings = settings
         self.endpoint = ""
         self.procs: dict[str, subprocess.Popen] = {}
         self.map_net: Path | None = None
@@ -64,14 +85,16 @@ class Stack:
         self.procs[name] = proc
         return proc
 
-    def start(self, net: Path) -> str:
-        """Router first (the services connect to it), then the services; returns the router endpoint."""
+    def start(self, net: Path | None) -> str:
+        """Router first (the services connect to it), then the services, and the map service
+        on ``net`` unless it is None (the caller publishes a map); returns the router endpoint."""
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         router = self._start("router", "router", "--listen", self.endpoint)
         wait_for_port(self.endpoint, router)
         for name, _ in SERVICES:
-            self._start(name, name, "serve", "--connect", self.endpoint, *SERVICE_SETTINGS.get(name, ()))
-        self.serve_map(net)
+            self._start(name, name, "serve", "--connect", self.endpoint, *self.settings.get(name, ()))
+        if net is not None:
+            self.serve_map(net)
         return self.endpoint
 
     def serve_map(self, net: Path) -> None:
@@ -104,6 +127,10 @@ class Stack:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+    def rss_mb(self, field: str = "VmRSS") -> dict[str, float]:
+        """[MiB] resident memory of every service (``VmHWM``: its peak so far); nan once exited."""
+        return {name: rss_mb(proc.pid, field) for name, proc in self.procs.items() if name != "router"}
 
     def stop(self) -> None:
         """Services first, the router last, so nobody loses its router while closing."""
