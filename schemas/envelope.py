@@ -12,7 +12,7 @@ import msgpack
 from pydantic import BaseModel, ValidationError
 
 from giveway.schemas.errors import SchemaError
-from giveway.schemas.registry import MODELS
+from giveway.schemas.registry import VERSIONS, schema_of
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -32,10 +32,10 @@ class Envelope:
 
 
 def encode(message: BaseModel, *, seq: int, source: str, stamp: float | None = None) -> bytes:
-    name = type(message).__name__
-    if name not in MODELS:
-        raise SchemaError("<envelope>.schema", f"{name} is not a registered schema")
-    _, major, minor = MODELS[name]
+    try:
+        name, major, minor = schema_of(type(message))
+    except KeyError as exc:
+        raise SchemaError("<envelope>.schema", str(exc.args[0])) from None
     if stamp is None:
         stamp = float(getattr(message, "stamp", 0.0))
     body = {
@@ -73,10 +73,10 @@ def decode_envelope(
         raise SchemaError("<envelope>", f"unknown keys {sorted(map(str, extra))}")
 
     name = body["schema"]
-    if not isinstance(name, str) or name not in MODELS:
+    majors = sorted(m for n, m in VERSIONS if n == name) if isinstance(name, str) else []
+    if not majors:
         raise SchemaError("<envelope>.schema", f"unknown schema {name!r}")
-    model, major, minor = MODELS[name]
-    if expected is not None and model is not expected:
+    if expected is not None and expected.__name__ != name:
         raise SchemaError("<envelope>.schema", f"expected {expected.__name__}, got {name}")
     version = body["version"]
     if (
@@ -85,10 +85,19 @@ def decode_envelope(
         or not all(isinstance(v, int) and not isinstance(v, bool) for v in version)
     ):
         raise SchemaError("<envelope>.version", f"expected [major, minor] integers, got {version!r}")
-    if version[0] != major:
+    if expected is not None:
+        _, want, _ = schema_of(expected)
+        if version[0] != want:
+            raise SchemaError(
+                "<envelope>.version",
+                f"major version {version[0]} of {name} on a stream of {name} v{want} (this reader takes only v{want})",
+            )
+    if (name, version[0]) not in VERSIONS:
         raise SchemaError(
-            "<envelope>.version", f"major version {version[0]} of {name} is not supported (this build reads {major})"
+            "<envelope>.version",
+            f"major version {version[0]} of {name} is not supported (this build reads {', '.join(map(str, majors))})",
         )
+    model, minor = VERSIONS[name, version[0]]
     stamp, seq, source = body["stamp"], body["seq"], body["source"]
     if not isinstance(stamp, int | float) or isinstance(stamp, bool) or not (stamp == stamp) or abs(stamp) == float("inf"):
         raise SchemaError("<envelope>.stamp", f"expected a finite number, got {stamp!r}")

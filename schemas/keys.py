@@ -4,13 +4,16 @@ Layout: ``giveway/<vehicle>/<stream path>/@v<major>``. The last chunk is a
 verbatim chunk (Zenoh key-expression RFC): ``@v1`` is matched only by ``@v1``,
 never by ``*`` or ``**``, so a v2 consumer can never receive v1 data by a
 wildcard, while ``giveway/<vehicle>/**/@v1`` records every v1 stream of a vehicle.
+A path registered at several major versions has one key per version
+(``prediction/objects/@v1`` and ``.../@v2``); a path alone names the version the
+pipeline uses (``STREAMS``).
 Liveliness tokens live outside the versioned space: ``giveway/<vehicle>/alive/<service>``.
 """
 
 import re
 from dataclasses import dataclass
 
-from giveway.schemas.registry import QUERIES, STREAMS, Stream
+from giveway.schemas.registry import QUERIES, STREAMS, Stream, stream_version
 
 _CHUNK = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
 
@@ -25,8 +28,9 @@ class KeySpace:
                 f"vehicle id {self.vehicle!r} must be 1-64 characters of letters, digits, '_' or '-'"
             )
 
-    def stream(self, stream: Stream | str) -> str:
-        s = STREAMS[stream] if isinstance(stream, str) else stream
+    def stream(self, stream: Stream | str, major: int | None = None) -> str:
+        """Key of a stream: a ``Stream``, or a path at ``major`` (default: the pipeline's version)."""
+        s = stream_version(stream, major) if isinstance(stream, str) else stream
         if s.path == "diagnostics":
             raise ValueError("diagnostics keys are per service: use KeySpace.diagnostics(service)")
         return f"giveway/{self.vehicle}/{s.path}/@v{s.major}"

@@ -4,14 +4,12 @@ import sys
 from pathlib import Path
 
 from giveway.schemas.envelope import encode
-from giveway.schemas.registry import MODELS
-from giveway.schemas.samples import samples
+from giveway.schemas.samples import versioned_samples
 
 
 def main() -> int:
     folder = Path(__file__).parent / "golden"
-    for name, message in samples().items():
-        _, major, _ = MODELS[name]
+    for (name, major), message in versioned_samples().items():
         path = folder / f"v{major}" / f"{name}.msgpack"
         if path.exists():
             continue

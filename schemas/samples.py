@@ -1,21 +1,49 @@
-"""One realistic sample message per schema: the golden payloads are made from these.
+"""One realistic sample message per schema and major version: the golden payloads are made from these.
 
 Producers' and consumers' contract tests share them: a producer's output must
 decode like them, a consumer must accept them. ``golden_bytes(name)`` reads the
 committed payload of a schema; those files are never rewritten by tests, so a
-change that breaks an old payload fails.
+change that breaks an old payload fails. ``samples()`` gives each schema at the
+version the pipeline uses, ``versioned_samples()`` every registered version.
 """
 
 from importlib import resources
 
+import numpy as np
 from pydantic import BaseModel
 
-from giveway.schemas import v1
+from giveway.schemas import v1, v2
+from giveway.schemas.registry import MODELS
 
 _WAYPOINTS = [(float(x), 0.0, 0.0) for x in range(0, 21, 5)]
 
 
 def samples() -> dict[str, BaseModel]:
+    """The sample of every schema at the major version the pipeline uses."""
+    every = versioned_samples()
+    return {name: every[name, major] for name, (_, major, _) in MODELS.items()}
+
+
+def versioned_samples() -> dict[tuple[str, int], BaseModel]:
+    """The sample of every registered (schema, major version)."""
+    v1_samples = _v1_samples()
+    car = v1_samples["ObjectList"].objects[0]
+    (old,) = v1_samples["PredictedObjects"].objects
+    (mode,) = old.modes
+    v2_mode = v2.Mode(
+        kind=mode.kind, probability=mode.probability, lane_ids=mode.lane_ids,
+        trajectory=np.array(mode.trajectory, dtype=float),
+    )
+    return {
+        **{(name, 1): message for name, message in v1_samples.items()},
+        ("PredictedObjects", 2): v2.PredictedObjects(
+            stamp=12.5, source_stamp=12.5, source_seq=41,
+            objects=[v2.PredictedObject(object=car, lane_ids=old.lane_ids, modes=[v2_mode])],
+        ),
+    }
+
+
+def _v1_samples() -> dict[str, BaseModel]:
     car = v1.TrackedObject(track_id=7, x=40.0, y=-3.5, yaw=1.5708, v=8.3, width=1.8, length=4.5, object_class="car")
     mode = v1.Mode(
         kind="forward",

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from giveway.schemas.registry import QUERIES, STREAMS
+from giveway.schemas.registry import MAJORS, QUERIES, STREAM_VERSIONS
 
 # Registry producer name -> the identity (CN) that produces it.
 PRODUCERS = {
@@ -152,11 +152,15 @@ def tls_section(ca: Path, me: Identity | None, *, listen: bool) -> dict[str, Any
 
 
 def _stream_keys(path: str, vehicle: str) -> list[str]:
-    stream = STREAMS[path]
-    base = f"giveway/{vehicle}/{path}/@v{stream.major}"
-    if path == "diagnostics":
-        base = f"giveway/{vehicle}/diagnostics/*/@v{stream.major}"
-    return [base, f"{base}/**"] if not stream.latched else [base, f"{base}/**", f"{base}/@adv/**"]
+    """Keys of every registered major version of ``path``: a producer may serve an older
+    version beside the current one (prediction/objects v1 for v1 consumers)."""
+    keys: list[str] = []
+    for stream in STREAM_VERSIONS[path].values():
+        base = f"giveway/{vehicle}/{path}/@v{stream.major}"
+        if path == "diagnostics":
+            base = f"giveway/{vehicle}/diagnostics/*/@v{stream.major}"
+        keys += [base, f"{base}/**"] if not stream.latched else [base, f"{base}/**", f"{base}/@adv/**"]
+    return keys
 
 
 def access_control(routers: list[str], vehicle: str = "*") -> dict[str, Any]:
@@ -168,12 +172,8 @@ def access_control(routers: list[str], vehicle: str = "*") -> dict[str, Any]:
     subjects.append({"id": "authenticated", "cert_common_names": anyone_known})
     subjects.append({"id": "routers", "cert_common_names": list(routers)})
     # Reading, asking and declaring interest: every authenticated identity.
-    everything = [
-        "**",
-        "@/**",
-        f"giveway/{vehicle}/**/@v1",
-        f"giveway/{vehicle}/**/@v1/**",
-        f"giveway/{vehicle}/**/@v1/@adv/**",
+    everything = ["**", "@/**"] + [
+        f"giveway/{vehicle}/**/@v{m}{tail}" for m in MAJORS for tail in ("", "/**", "/@adv/**")
     ]
     rules.append(
         {
@@ -205,8 +205,8 @@ def access_control(routers: list[str], vehicle: str = "*") -> dict[str, Any]:
     for service in SERVICE_IDS:
         keys = [
             k
-            for path, s in STREAMS.items()
-            if PRODUCERS.get(s.producer) == service
+            for path, versions in STREAM_VERSIONS.items()
+            if any(PRODUCERS.get(s.producer) == service for s in versions.values())
             for k in _stream_keys(path, vehicle)
         ]
         keys += [

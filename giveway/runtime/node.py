@@ -21,7 +21,7 @@ from pydantic import BaseModel
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.runtime.diagnostics import DiagnosticsBook
 from giveway.runtime.log import Logger
-from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode
+from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode, stream_version
 from giveway.schemas.registry import QUERIES, Stream
 from giveway.schemas.v1 import Diagnostics
 
@@ -39,10 +39,17 @@ def _initial_seq() -> int:
     return int(time.time() * 1000)
 
 
+def _counter_name(stream: Stream) -> str:
+    """The stream's name on Diagnostics: its path, with the major version when that is not
+    the one the pipeline uses (a node may serve an older version beside the current one)."""
+    return stream.path if STREAMS[stream.path] is stream else f"{stream.path}@v{stream.major}"
+
+
 class Publisher:
     def __init__(self, node: "Node", stream: Stream, key: str) -> None:
         self.stream = stream
         self.key = key
+        self._name = _counter_name(stream)
         self._node = node
         self._seq = itertools.count(_initial_seq())
         if stream.latched:
@@ -76,7 +83,7 @@ class Publisher:
             self._last = (message, stamp)
         seq = next(self._seq)
         self._pub.put(encode(message, seq=seq, source=self._node.service, stamp=stamp))
-        self._node.diagnostics.count(f"published/{self.stream.path}")
+        self._node.diagnostics.count(f"published/{self._name}")
         return seq
 
     def undeclare(self) -> None:
@@ -125,8 +132,9 @@ class Node:
         self.every(self.runtime.diagnostics_period, self.publish_diagnostics)
 
     # -- streams ---------------------------------------------------------------
-    def publisher(self, path: str) -> Publisher:
-        stream = STREAMS[path]
+    def publisher(self, path: str, *, major: int | None = None) -> Publisher:
+        """Publisher of ``path`` at ``major`` (default: the version the pipeline uses)."""
+        stream = stream_version(path, major)
         pub = Publisher(self, stream, self.keys.stream(stream))
         self._entities.append(pub)
         return pub
@@ -139,8 +147,10 @@ class Node:
         ordered: bool = True,
         latest_only: bool = False,
         admit: Callable[[Any, Envelope], str | None] | None = None,
+        major: int | None = None,
     ) -> None:
         """Decode every sample of ``path``; call ``handler(message, envelope)`` for valid ones.
+        ``major`` picks a registered major version other than the pipeline's.
 
         Invalid samples are rejected with the decoder's reason on Diagnostics. With
         ``ordered``, a sample whose seq is not above the last one from the same
@@ -152,7 +162,7 @@ class Node:
         checks each decoded sample in arrival order before that (e.g. stamp
         order) and returns a rejection reason or None.
         """
-        stream = STREAMS[path]
+        stream = stream_version(path, major)
         self._subscribe_key(
             self.keys.stream(stream), stream, handler, ordered=ordered, latest_only=latest_only, admit=admit
         )
@@ -171,6 +181,7 @@ class Node:
         admit: Callable[[Any, Envelope], str | None] | None = None,
     ) -> None:
         last_seq: dict[str, int] = {}
+        name = _counter_name(stream)
 
         def handle(env: Envelope) -> None:
             with self.lock:
@@ -179,12 +190,12 @@ class Node:
                 try:
                     handler(env.message, env)
                 except Exception as exc:  # a bug in one handler must not take the node down
-                    self.reject(stream.path, f"handler failed: {type(exc).__name__}: {exc}")
-                    self.log.error("handler_failed", stream=stream.path, trace=traceback.format_exc(limit=5))
+                    self.reject(name, f"handler failed: {type(exc).__name__}: {exc}")
+                    self.log.error("handler_failed", stream=name, trace=traceback.format_exc(limit=5))
 
         if latest_only:
-            mailbox = _Mailbox(lambda: self.diagnostics.count(f"skipped/{stream.path}"))
-            self._start_worker(f"{self.service}-{stream.path}", mailbox, handle)
+            mailbox = _Mailbox(lambda: self.diagnostics.count(f"skipped/{name}"))
+            self._start_worker(f"{self.service}-{name}", mailbox, handle)
             deliver: Callable[[Envelope], None] = mailbox.put
         else:
             deliver = handle
@@ -194,21 +205,21 @@ class Node:
             # rejected with its reason even when a newer one supersedes it.
             if self._stop.is_set():
                 return
-            self.diagnostics.count(f"received/{stream.path}")
+            self.diagnostics.count(f"received/{name}")
             try:
                 env = decode_envelope(sample.payload.to_bytes(), stream.model, max_bytes=stream.max_bytes)
             except SchemaError as exc:
-                self.reject(stream.path, str(exc))
+                self.reject(name, str(exc))
                 return
             with self._seq_lock:
                 previous = last_seq.get(env.source)
                 if ordered and previous is not None and env.seq <= previous:
-                    self.reject(stream.path, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)")
+                    self.reject(name, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)")
                     return
                 last_seq[env.source] = env.seq
                 problem = admit(env.message, env) if admit is not None else None
             if problem is not None:
-                self.reject(stream.path, problem)
+                self.reject(name, problem)
                 return
             deliver(env)
 

@@ -13,6 +13,7 @@ import zenoh
 
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace, SchemaError, decode_envelope
+from giveway.schemas.registry import MAJORS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
         if args.count and seen[0] >= args.count:
             done.set()
 
-    session.declare_subscriber(keys.all_streams(1), on_sample)
+    for major in MAJORS:
+        session.declare_subscriber(keys.all_streams(major), on_sample)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
     done.wait()

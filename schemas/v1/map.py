@@ -59,3 +59,10 @@ class StopLines(Message):
     map_id: Identifier
     content_hash: Annotated[str, Field(min_length=8, max_length=128)]
     stop_lines: Annotated[list[StopLine], Field(max_length=MAX_STOP_LINES)]
+
+
+def same_map(a: MapLanes | StopLines, b: MapLanes | StopLines) -> bool:
+    """Whether two map messages describe the same map version (same ``map_id`` and
+    ``content_hash``): a consumer keeps what it built from the first, as the map service
+    republishes its latched map periodically."""
+    return (a.map_id, a.content_hash) == (b.map_id, b.content_hash)

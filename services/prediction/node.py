@@ -3,11 +3,11 @@
 import time
 
 from giveway.runtime import Node, RuntimeConfig
-from giveway.schemas import Envelope
+from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import MapLanes, ObjectList, StopLines
 from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
-from giveway.services.prediction.wire import to_message
+from giveway.services.prediction.wire import to_message, to_v1_message
 
 SERVICE = "prediction"
 OBJECTS = "perception/objects"
@@ -25,6 +25,8 @@ class PredictionNode:
         self._stale = {"map/lanes"}
         self.node.diagnostics.set_stale(self._stale)
         self._pub = self.node.publisher("prediction/objects")
+        # v1 beside v2 only for consumers not yet on v2: building it costs more than v2
+        self._pub_v1 = self.node.publisher("prediction/objects", major=1) if params.publish_v1 else None
         self.node.subscribe("map/lanes", self._on_lanes)
         self.node.subscribe("map/stop_lines", self._on_stop_lines)
         # Stamps are checked in arrival order; the prediction itself always takes the
@@ -43,10 +45,7 @@ class PredictionNode:
         lanes, stops = self._lanes, self._stop_lines
         if lanes is None:
             return
-        if stops is not None and (stops.map_id, stops.content_hash) != (
-            lanes.map_id,
-            lanes.content_hash,
-        ):
+        if stops is not None and not same_map(stops, lanes):
             self.node.diagnostics.warn(
                 f"stop lines of {stops.map_id}/{stops.content_hash} do not match lanes of "
                 f"{lanes.map_id}/{lanes.content_hash}: predicting without stop lines"
@@ -64,13 +63,13 @@ class PredictionNode:
 
     def _on_lanes(self, msg: MapLanes, _env: Envelope) -> None:
         # The map service republishes its latched map periodically: same hash, nothing to rebuild.
-        if self._lanes is not None and _same_map(self._lanes, msg):
+        if self._lanes is not None and same_map(self._lanes, msg):
             return
         self._lanes = msg
         self._rebuild()
 
     def _on_stop_lines(self, msg: StopLines, _env: Envelope) -> None:
-        if self._stop_lines is not None and _same_map(self._stop_lines, msg):
+        if self._stop_lines is not None and same_map(self._stop_lines, msg):
             return
         self._stop_lines = msg
         self._rebuild()
@@ -98,11 +97,12 @@ class PredictionNode:
         self._pub.put(
             to_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq), stamp=msg.stamp
         )
+        if self._pub_v1 is not None:
+            self._pub_v1.put(
+                to_v1_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq), stamp=msg.stamp
+            )
         self.node.diagnostics.count("cycles")
 
     def run(self) -> None:
         self.node.run()
 
-
-def _same_map(a: MapLanes | StopLines, b: MapLanes | StopLines) -> bool:
-    return (a.map_id, a.content_hash) == (b.map_id, b.content_hash)

@@ -76,6 +76,11 @@ class PredictionParams(BaseModel):
     max_age: float = Field(
         1.0, gt=0.0, description="ObjectList older than the newest seen by this is stale [s]"
     )
+    publish_v1: bool = Field(
+        False,
+        description="also publish prediction/objects v1 (trajectories as 5-tuples) beside v2, "
+        "for consumers not yet on v2 [-]",
+    )
 
     @property
     def points(self) -> int:

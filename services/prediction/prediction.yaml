@@ -27,3 +27,4 @@ rejuvenation: 0.1              # [-]
 track_timeout: 2.0             # [s]
 max_yaw_rate: 0.8              # [rad/s]
 max_age: 1.0                   # [s]
+publish_v1: false              # [-] v2 only: v1 beside it costs ~2 ms a cycle at 100 agents

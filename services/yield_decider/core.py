@@ -7,12 +7,12 @@ every densified point of every mode against the route waypoints of the window, w
 grouped in blocks so that only the pairs of a point and a nearby block are ever computed.
 """
 
-import itertools
 import math
 from collections.abc import Sequence
 
 import numpy as np
-from giveway.schemas.v1 import PredictedObject, YieldDecision
+from giveway.schemas.v1 import YieldDecision
+from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.decision import (
     Area,
     DeciderInputs,
@@ -151,23 +151,13 @@ def _firsts(a: np.ndarray) -> np.ndarray:
 
 
 def _flatten(paths: Sequence[Path], origin: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Every point of every path relative to ``origin`` as rows (t, x, y, yaw), and its path.
-    A path's points stay together and in order, but the trajectories as received come first
-    (one pass over their tuples) and the re-predicted arrays after them. Speed is dropped:
-    nothing below uses it."""
-    listed = [k for k, p in enumerate(paths) if not isinstance(p.points, np.ndarray)]
-    arrays = [k for k, p in enumerate(paths) if isinstance(p.points, np.ndarray)]
-    lens = [len(paths[k].points) for k in listed]
-    n = sum(lens)
-    chain = itertools.chain.from_iterable
-    flat = chain(chain(paths[k].points for k in listed))
-    parts = [np.fromiter(flat, dtype=float, count=n * 5).reshape(n, 5)]
-    parts += [paths[k].points for k in arrays]
-    lens += [len(paths[k].points) for k in arrays]
-    raw = np.concatenate(parts)[:, :4].T.copy()
+    """Every point of every path relative to ``origin`` as rows (t, x, y, yaw), and its path;
+    each path's (n, 5) points together and in order. Speed is dropped: nothing below uses it."""
+    lens = [len(p.points) for p in paths]
+    raw = np.concatenate([p.points for p in paths])[:, :4].T.copy()
     raw[1] -= origin[0]
     raw[2] -= origin[1]
-    return raw, np.repeat(np.array(listed + arrays, dtype=np.int64), lens)
+    return raw, np.repeat(np.arange(len(paths), dtype=np.int64), lens)
 
 
 def check_paths(

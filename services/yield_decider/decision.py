@@ -6,7 +6,6 @@ filter 1 (route followers) and in filter 2 plus the collision check on agent pat
 plug into :func:`decide_with`.
 """
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -24,14 +23,13 @@ from giveway.schemas.v1 import (
     Leader,
     MapLanes,
     NoYieldArea,
-    PredictedObject,
-    PredictedObjects,
     StopLine,
     StopLines,
     TrackedObject,
     Yield,
     YieldDecision,
 )
+from giveway.schemas.v2 import PredictedObject, PredictedObjects
 from giveway.services.yield_decider.params import DeciderParams
 
 from giveway import geometry
@@ -207,11 +205,9 @@ def ego_on_route(frame: RouteFrame, ego: EgoState) -> tuple[float, float]:
     return float(proj.arc_length[0]), float(proj.distance[0])
 
 
-def bounded(
-    trajectories: Sequence[Sequence[Point]], ego: EgoState, params: DeciderParams
-) -> list[int]:
-    """How many leading points of each trajectory the check uses: the path ends before its
-    first point further than ``agent_range`` from ego, before a step faster than
+def bounded(trajectories: Sequence[np.ndarray], ego: EgoState, params: DeciderParams) -> list[int]:
+    """How many leading points of each (n, 5) trajectory the check uses: the path ends before
+    its first point further than ``agent_range`` from ego, before a step faster than
     ``max_agent_speed`` (or back in time), and where it grows longer than ``max_path_length``.
     Without this, a valid message with points 1e15 m apart would be densified to one point
     per ``path_spacing``."""
@@ -219,8 +215,7 @@ def bounded(
     n = sum(lens)
     if n == 0:
         return lens
-    chain = itertools.chain.from_iterable
-    pts = np.fromiter(chain(chain(trajectories)), dtype=float, count=n * 5).reshape(n, 5)
+    pts = np.concatenate(trajectories)
     starts = np.cumsum(lens) - lens
     with np.errstate(all="ignore"):
         bad = ~(np.hypot(pts[:, 1] - ego.pose.x, pts[:, 2] - ego.pose.y) <= params.agent_range)
@@ -359,8 +354,8 @@ def agent_paths(
     params: DeciderParams,
 ) -> list[Path]:
     """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along
-    the mode's lanes. A mode's points are its trajectory as received, or for a re-predicted
-    one an (n, 5) array."""
+    the mode's lanes. A mode's points are an (n, 5) array: its trajectory as received (a
+    leading slice of it where ``bounded`` cuts it), or the re-predicted one."""
     kinds = set(params.yield_kinds)
     give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
     slow = [

@@ -5,16 +5,9 @@ predictions stop, so downstream sees fail-safe, never silence."""
 import time
 import traceback
 
-from giveway.schemas import Envelope
-from giveway.schemas.v1 import (
-    EgoRoute,
-    EgoState,
-    FailSafe,
-    MapLanes,
-    PredictedObjects,
-    StopLines,
-    YieldDecision,
-)
+from giveway.schemas import Envelope, same_map
+from giveway.schemas.v1 import EgoRoute, EgoState, FailSafe, MapLanes, StopLines, YieldDecision
+from giveway.schemas.v2 import PredictedObjects
 from giveway.services.yield_decider import core
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState, missing_inputs
 from giveway.services.yield_decider.params import DeciderParams
@@ -58,13 +51,13 @@ class DeciderNode:
 
     def _on_stop_lines(self, msg: StopLines, _: Envelope) -> None:
         # The map is republished periodically: keep the object we have (the core caches by it).
-        if self.stop_lines is not None and _same_map(self.stop_lines, msg):
+        if self.stop_lines is not None and same_map(self.stop_lines, msg):
             return
         self.stop_lines = msg
         self.node.log.info("stop_lines", map=msg.map_id, count=len(msg.stop_lines))
 
     def _on_lanes(self, msg: MapLanes, _: Envelope) -> None:
-        if self.lanes is not None and _same_map(self.lanes, msg):
+        if self.lanes is not None and same_map(self.lanes, msg):
             return
         self.lanes = msg
         self.node.log.info("lanes", map=msg.map_id, count=len(msg.lanes))
@@ -125,6 +118,3 @@ class DeciderNode:
     def close(self) -> None:
         self.node.close()
 
-
-def _same_map(a: MapLanes | StopLines, b: MapLanes | StopLines) -> bool:
-    return (a.map_id, a.content_hash) == (b.map_id, b.content_hash)

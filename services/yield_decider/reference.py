@@ -7,7 +7,8 @@ trajectory point, per route waypoint. It exists to check the vectorised core
 import math
 from collections.abc import Sequence
 
-from giveway.schemas.v1 import PredictedObject, YieldDecision
+from giveway.schemas.v1 import YieldDecision
+from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.decision import (
     Area,
     DeciderInputs,

@@ -15,14 +15,12 @@ from giveway.schemas.v1 import (
     EgoState,
     Lane,
     MapLanes,
-    Mode,
     Pose,
-    PredictedObject,
-    PredictedObjects,
     StopLine,
     StopLines,
     TrackedObject,
 )
+from giveway.schemas.v2 import Mode, PredictedObject, PredictedObjects
 from giveway.services.yield_decider.decision import DeciderInputs
 
 from giveway import geometry
@@ -135,8 +133,12 @@ def agent(
 
 
 def mode(kind: str, probability: float, lanes: Sequence[Lane], traj) -> Mode:
+    """A v2 mode; ``traj`` is an (n, 5) array or a sequence of (t, x, y, yaw, v)."""
     return Mode(
-        kind=kind, probability=probability, lane_ids=[ln.id for ln in lanes], trajectory=traj
+        kind=kind,
+        probability=probability,
+        lane_ids=[ln.id for ln in lanes],
+        trajectory=np.asarray(traj, dtype=float),
     )
 
 

@@ -4,10 +4,12 @@ process, inputs published from this test with giveway.runtime.Node publishers.""
 import threading
 
 import msgpack
+import numpy as np
 import pytest
 from conftest import wait_until
-from giveway.schemas import STREAMS, encode
+from giveway.schemas import STREAMS, encode, samples
 from giveway.schemas.v1 import Diagnostics, YieldDecision
+from giveway.schemas.v1.common import MAX_AGENTS
 from giveway.services.yield_decider import scenes
 
 from giveway.runtime import Node, RuntimeConfig
@@ -153,30 +155,48 @@ def test_missing_then_valid_then_stale_inputs(decider) -> None:
 def test_malformed_and_wrong_version_inputs_are_rejected_and_silence_fails_safe(decider) -> None:
     proc, h = decider
     key = h.node.keys.stream(STREAMS["prediction/objects"])
-    env = msgpack.unpackb(
-        encode(h.scene.inputs().predictions, seq=1, source="decider_test"), raw=False
-    )
-    env["version"] = [2, 0]
+    predictions = h.scene.inputs().predictions
+    env = msgpack.unpackb(encode(predictions, seq=1, source="decider_test"), raw=False)
+    env["version"] = [9, 0]
     wrong_version = msgpack.packb(env, use_bin_type=True)
+    # a v1 producer's message on the v2 key
+    v1_on_v2 = encode(samples.versioned_samples()["PredictedObjects", 1], seq=2, source="decider_test")
     wrong_schema = encode(h.scene.inputs().route, seq=1, source="decider_test")
+    env = msgpack.unpackb(encode(predictions, seq=3, source="decider_test"), raw=False)
+    points = np.frombuffer(env["payload"]["objects"][2]["modes"][0]["trajectory"], dtype="<f8").copy()
+    points[7] = np.nan
+    env["payload"]["objects"][2]["modes"][0]["trajectory"] = points.tobytes()
+    nan = msgpack.packb(env, use_bin_type=True)
+    env["payload"]["objects"][2]["modes"][0]["trajectory"] = points.tobytes()[:-3]
+    ragged = msgpack.packb(env, use_bin_type=True)
+    crowd = encode(
+        predictions.model_copy(update={"objects": predictions.objects * (MAX_AGENTS // 3 + 1)}),
+        seq=4,
+        source="decider_test",
+    )
 
     def send_bad() -> None:
-        h.node.session.put(key, b"\x00 not an envelope")
-        h.node.session.put(key, wrong_version)
+        for data in (b"\x00 not an envelope", wrong_version, v1_on_v2, nan, ragged, crowd):
+            h.node.session.put(key, data)
         h.node.session.put(h.node.keys.stream(STREAMS["ego/state"]), wrong_schema)
+
+    needles = (
+        "msgpack",
+        "major version 9",
+        "major version 1 of PredictedObjects",
+        "trajectory[1]: y = nan is not a finite number",
+        "not a whole number of 40-byte points",
+        str(MAX_AGENTS),
+    )
 
     def rejected() -> bool:
         diag = h.last_diag()
-        if diag is None or diag.counters.get("rejected/prediction/objects", 0) < 2:
+        reasons = " | ".join(r.reason for r in diag.rejections) if diag is not None else ""
+        if diag is None or not all(n in reasons for n in needles):
             send_bad()
             return False
-        reasons = " | ".join(r.reason for r in diag.rejections)
-        return (
-            diag.counters.get("rejected/prediction/objects", 0) >= 2
-            and "major version 2" in reasons
-            and "msgpack" in reasons
-            and diag.counters.get("rejected/ego/state", 0) >= 1
-        )
+        counters = diag.counters
+        return counters.get("rejected/prediction/objects", 0) >= 6 and counters.get("rejected/ego/state", 0) >= 1
 
     assert wait_until(rejected, timeout=10), h.last_diag()
     # no valid predictions at all: the watchdog publishes FailSafe, not silence

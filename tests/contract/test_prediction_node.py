@@ -8,9 +8,10 @@ import pytest
 from conftest import wait_until
 
 from giveway.runtime import Node, RuntimeConfig
-from giveway.schemas import STREAMS, encode
-from giveway.schemas.v1 import ObjectList, PredictedObjects, TrackedObject
+from giveway.schemas import STREAMS, encode, v1
+from giveway.schemas.v1 import ObjectList, TrackedObject
 from giveway.schemas.v1.common import MAX_AGENTS
+from giveway.schemas.v2 import PredictedObjects
 from giveway.services.prediction.synthetic import stop_lines_at, t_junction
 
 
@@ -18,16 +19,22 @@ class Harness:
     def __init__(self, router: str) -> None:
         self.node = Node("contract_feeder", RuntimeConfig(connect=[router]))
         self.replies: list[PredictedObjects] = []
+        self.v1_replies: list[v1.PredictedObjects] = []
         self.diags: list = []
         self.lock = threading.Lock()
         self.objects = self.node.publisher("perception/objects")
         self.node.subscribe("prediction/objects", self._on_reply)
+        self.node.subscribe("prediction/objects", self._on_v1_reply, major=1)
         self.node.subscribe_diagnostics(self._on_diag)
         self.key = self.node.keys.stream(STREAMS["perception/objects"])
 
     def _on_reply(self, msg, env) -> None:
         with self.lock:
             self.replies.append(msg)
+
+    def _on_v1_reply(self, msg, env) -> None:
+        with self.lock:
+            self.v1_replies.append(msg)
 
     def _on_diag(self, msg, env) -> None:
         if msg.service == "prediction":
@@ -77,7 +84,9 @@ def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
     h, proc = harness
     # No map yet: constant velocity for everyone, and map/lanes reported stale.
     first = h.reply_to(10.0)
+    assert isinstance(first, PredictedObjects)
     assert PredictedObjects.model_validate(first.model_dump()) == first
+    assert all(m.trajectory.shape[1:] == (5,) for o in first.objects for m in o.modes)
     assert all(m.kind == "constant_velocity" for o in first.objects for m in o.modes)
     assert first.stamp == first.source_stamp and first.source_seq > 0
     assert [o.object.track_id for o in first.objects] == [1, 2]
@@ -157,3 +166,41 @@ def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
     # Still answering, still alive.
     after = h.reply_to(stamp + 2.0)
     assert after.objects[0].modes and proc.poll() is None
+
+    # v2 only by default: no v1 publisher at all
+    published = h.latest_diag().counters
+    assert published.get("published/prediction/objects", 0) > 0
+    assert "published/prediction/objects@v1" not in published and not h.v1_replies
+
+
+def test_publishes_v1_beside_v2_when_asked(router, processes):
+    proc = processes.giveway(
+        "prediction", "serve", "--connect", router, "--set", "publish_v1=true", name="prediction"
+    )
+    h = Harness(router)
+    try:
+        lanes = t_junction()
+        h.node.publisher("map/lanes").put(lanes)
+        h.node.publisher("map/stop_lines").put(stop_lines_at(lanes, ["A"]))
+
+        def both() -> bool:
+            reply = h.reply_to(30.0 + len(h.replies))
+            with h.lock:
+                return any(r.source_seq == reply.source_seq for r in h.v1_replies)
+
+        assert wait_until(both, timeout=20.0, interval=0.2)
+        with h.lock:
+            old = next(r for r in reversed(h.v1_replies) if any(n.source_seq == r.source_seq for n in h.replies))
+            new = next(n for n in h.replies if n.source_seq == old.source_seq)
+        assert isinstance(old, v1.PredictedObjects) and (old.stamp, old.source_stamp) == (new.stamp, new.source_stamp)
+        for a, b in zip(old.objects, new.objects, strict=True):
+            assert a.object == b.object and [m.kind for m in a.modes] == [m.kind for m in b.modes]
+            for m, n in zip(a.modes, b.modes, strict=True):
+                assert m.trajectory == [tuple(p) for p in n.trajectory.tolist()]
+        assert wait_until(
+            lambda: h.latest_diag() is not None
+            and h.latest_diag().counters.get("published/prediction/objects@v1", 0) > 0
+        )
+        assert proc.poll() is None
+    finally:
+        h.node.close()

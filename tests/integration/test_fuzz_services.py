@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import annotated_types
 import msgpack
+import numpy as np
 import pytest
 import zenoh
 from conftest import REPO, wait_until
@@ -28,10 +29,11 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from giveway.runtime.config import RuntimeConfig, zenoh_config
-from giveway.schemas import STREAMS, KeySpace, SchemaError, decode, decode_envelope, encode, v1
-from giveway.schemas.registry import MODELS, QUERIES
+from giveway.schemas import STREAMS, KeySpace, SchemaError, decode, decode_envelope, encode, v1, v2
+from giveway.schemas.registry import MODELS, QUERIES, schema_of
 from giveway.schemas.samples import samples
-from giveway.schemas.v1 import Diagnostics, PredictedObjects, YieldDecision
+from giveway.schemas.v1 import Diagnostics, YieldDecision
+from giveway.schemas.v2 import PredictedObjects
 
 KEYS = KeySpace("ego")
 SOURCE = "fuzzer"
@@ -128,6 +130,7 @@ def invalid_strategy(
 
     payload_leaves = [("payload", *p) for p in leaves(base["payload"])]
     other_schemas = [n for n in MODELS if n != model.__name__] + ["NoSuchSchema"]
+    _, major, _ = schema_of(model)
     limits = {k: n for k, n in list_limits(model).items() if base["payload"].get(k)}
 
     def huge(body, field):
@@ -141,7 +144,7 @@ def invalid_strategy(
         st.builds(
             mutated(set_key("version")),
             st.one_of(
-                st.tuples(st.integers(-3, 9).filter(lambda m: m != 1), st.integers(0, 9)).map(list),
+                st.tuples(st.integers(-3, 9).filter(lambda m: m != major), st.integers(0, 9)).map(list),
                 st.lists(st.integers(0, 3), max_size=4).filter(lambda v: len(v) != 2),
                 st.sampled_from([None, "1.0", [1.0, 0], [True, 0], [1, "0"], {"major": 1}]),
             ),
@@ -202,7 +205,7 @@ OBJECT_LISTS = st.builds(v1.ObjectList, stamp=st.just(0.0), objects=st.lists(TRA
 
 
 @st.composite
-def predicted_object(draw) -> v1.PredictedObject:
+def predicted_object(draw) -> v2.PredictedObject:
     weights = draw(
         st.lists(st.sampled_from([1.0, 2.0, 5e-324, 1e-12, 7.0]), min_size=1, max_size=4)
     )
@@ -210,15 +213,16 @@ def predicted_object(draw) -> v1.PredictedObject:
         st.one_of(st.floats(0.0, 20.0), EXTREME.map(abs)), NUMBER, NUMBER, NUMBER, NUMBER
     )
     modes = [
-        v1.Mode(
+        v2.Mode(
             kind=draw(st.sampled_from(["forward", "left", "right", "stop", "constant_velocity"])),
             probability=w / sum(weights),
             lane_ids=draw(st.lists(st.sampled_from(["a", "b", "zz"]), max_size=3)),
-            trajectory=draw(st.lists(points, min_size=1, max_size=8)),
+            # v2 points are in time order
+            trajectory=np.array(sorted(draw(st.lists(points, min_size=1, max_size=8))), dtype=float),
         )
         for w in weights
     ]
-    return v1.PredictedObject(
+    return v2.PredictedObject(
         object=draw(TRACKED),
         lane_ids=draw(st.lists(st.sampled_from(["a", "b", "zz"]), max_size=3)),
         modes=modes,
@@ -226,7 +230,7 @@ def predicted_object(draw) -> v1.PredictedObject:
 
 
 PREDICTIONS = st.builds(
-    v1.PredictedObjects,
+    v2.PredictedObjects,
     stamp=st.just(0.0),
     source_stamp=st.just(0.0),
     source_seq=st.just(0),
@@ -416,7 +420,7 @@ class ServiceUnderFuzz:
             nan_body = copy.deepcopy(body)
             replace(nan_body["payload"], floats[0], bad)
             send(pack(nan_body))
-        for version in ([2, 0], [0, 0], [1]):
+        for version in ([stream.major + 1, 0], [0, 0], [stream.major]):
             send(pack({**body, "version": version}))
         other = next(m for name, m in samples().items() if name != model.__name__)
         send(encode(other, seq=self.obs.seq(), source=SOURCE))
@@ -671,7 +675,7 @@ def test_decider_decides_on_every_valid_prediction_with_extreme_values(router, p
     crossing = samples()["PredictedObjects"]
     agent = crossing.objects[0]
     mode = agent.modes[0].model_copy(
-        update={"trajectory": [(0.0, 10.0, -10.0, 1.5708, 8.0), (1.0, 10.0, 1e15, 1.5708, 8.0)]}
+        update={"trajectory": np.array([(0.0, 10.0, -10.0, 1.5708, 8.0), (1.0, 10.0, 1e15, 1.5708, 8.0)])}
     )
     far = crossing.model_copy(update={"objects": [agent.model_copy(update={"modes": [mode]})]})
     svc.extremes(

@@ -2,9 +2,11 @@
 of Figure 1, the overtaking complaint, and the switches beyond the paper."""
 
 import math
+from dataclasses import replace
 
+import numpy as np
 import pytest
-from giveway.schemas.v1 import PredictedObjects
+from giveway.schemas.v2 import PredictedObjects
 from giveway.services.yield_decider import core, scenes
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
@@ -106,12 +108,14 @@ def test_an_agent_crossing_well_before_ego_gets_there_is_no_collision():
     asym = with_params(lead_time_threshold=lead)
 
     def verdict(fn, dt: float, params: DeciderParams):
-        modes = [
-            m.model_copy(update={"trajectory": [(t + dt, *rest) for t, *rest in m.trajectory]})
-            for m in a3.modes
-        ]
-        sc.agents = [a3.model_copy(update={"modes": modes})]
-        return agent(fn(sc.inputs(), DeciderState(), params, NOW)[0], 3)
+        shift = np.array([dt, 0.0, 0.0, 0.0, 0.0])
+        modes = [m.model_copy(update={"trajectory": m.trajectory + shift}) for m in a3.modes]
+        sc.agents = [a3]
+        inputs = sc.inputs()
+        # shifted earlier, points fall before the stamp (t < 0), which the schema refuses:
+        # the message is copied unvalidated, as before v2 checked the points
+        shifted = inputs.predictions.model_copy(update={"objects": [a3.model_copy(update={"modes": modes})]})
+        return agent(fn(replace(inputs, predictions=shifted), DeciderState(), params, NOW)[0], 3)
 
     gone = []
     for dt in [k * 0.25 for k in range(-24, 25)]:

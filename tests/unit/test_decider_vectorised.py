@@ -97,8 +97,10 @@ def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_point
     assert area is not None
     objects = inputs.predictions.objects
     paths = decision.agent_paths(area, inputs.ego, objects, [False] * len(objects), index, inputs.stop_lines, P)
-    again = [p for p in paths if isinstance(p.points, np.ndarray)]
-    kept = [p for p in paths if not isinstance(p.points, np.ndarray)]
+    assert all(isinstance(p.points, np.ndarray) and p.points.shape[1:] == (5,) for p in paths)
+    # received v2 trajectories are read-only; re-predicted points are the decider's own arrays
+    again = [p for p in paths if p.points.flags.writeable]
+    kept = [p for p in paths if not p.points.flags.writeable]
     assert again and kept
     for p in again:
         assert abs(objects[p.agent].object.v) < P.slow_agent_threshold

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from giveway.geometry import point_at
-from giveway.schemas.v1 import PredictedObjects, TrackedObject
+from giveway.schemas.v1 import TrackedObject
+from giveway.schemas.v2 import PredictedObjects
 from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.synthetic import roundabout, stop_lines_at, t_junction
@@ -33,7 +34,7 @@ def drive(lanes, ids, speed, duration, *, start=0.0, seed=0, stop_lines=None, **
         objects = [TrackedObject(track_id=7, x=x, y=y, yaw=yaw, v=v, width=1.8, length=4.5)]
         result = predictor.step(objects, t)
         msg = to_message(result, objects, stamp=t, source_seq=k)
-        # Modes are built unvalidated: the whole message must still pass the v1 schema.
+        # What goes on the wire (the dumped form, packed trajectories) validates back to it.
         assert PredictedObjects.model_validate(msg.model_dump()) == msg
         out.append((t, s, result.agents[0], msg))
         s += v * DT

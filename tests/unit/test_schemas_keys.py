@@ -3,15 +3,34 @@
 import pytest
 import zenoh
 
-from giveway.schemas import STREAMS, KeySpace
+from giveway.schemas import STREAM_VERSIONS, STREAMS, KeySpace
 
 KEYS = KeySpace("car-1")
-STREAM_KEYS = [KEYS.stream(p) for p in STREAMS if p != "diagnostics"] + [KEYS.diagnostics("fsm")]
+STREAM_KEYS = [KEYS.stream(s) for p, v in STREAM_VERSIONS.items() if p != "diagnostics" for s in v.values()] + [
+    KEYS.diagnostics("fsm")
+]
+V1_KEYS = [k for k in STREAM_KEYS if k.endswith("/@v1")]
 
 
 def test_layout_carries_vehicle_and_major_version():
     assert KEYS.stream("decision/yield") == "giveway/car-1/decision/yield/@v1"
     assert KEYS.diagnostics("map") == "giveway/car-1/diagnostics/map/@v1"
+
+
+def test_a_path_names_the_pipelines_version_and_older_majors_keep_their_key():
+    assert STREAMS["prediction/objects"].major == 2
+    assert KEYS.stream("prediction/objects") == "giveway/car-1/prediction/objects/@v2"
+    assert KEYS.stream("prediction/objects", 1) == "giveway/car-1/prediction/objects/@v1"
+    assert KEYS.stream("prediction/objects", 2) == KEYS.stream("prediction/objects")
+    with pytest.raises(KeyError, match="no major version 3"):
+        KEYS.stream("prediction/objects", 3)
+
+
+def test_the_two_prediction_versions_never_reach_each_others_consumers():
+    v1 = zenoh.KeyExpr(KEYS.stream("prediction/objects", 1))
+    v2 = zenoh.KeyExpr(KEYS.stream("prediction/objects", 2))
+    assert not v1.intersects(v2)
+    assert zenoh.KeyExpr(KEYS.all_streams(2)).includes(v2) and not zenoh.KeyExpr(KEYS.all_streams(2)).intersects(v1)
 
 
 def test_keys_are_valid_zenoh_key_expressions():
@@ -21,7 +40,7 @@ def test_keys_are_valid_zenoh_key_expressions():
 
 def test_one_recorder_key_covers_every_v1_stream_of_the_vehicle():
     recorder = zenoh.KeyExpr(KEYS.all_streams(1))
-    assert all(recorder.includes(zenoh.KeyExpr(k)) for k in STREAM_KEYS)
+    assert len(V1_KEYS) == len(STREAM_VERSIONS) and all(recorder.includes(zenoh.KeyExpr(k)) for k in V1_KEYS)
 
 
 def test_versions_never_match_each_other():
