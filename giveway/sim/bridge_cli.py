@@ -120,6 +120,7 @@ def verdict_line(r) -> str:
         f" min PET {r.min_pet}) disturbances={r.disturbances} deadlock={r.deadlock}"
         f" unnecessary_stops={r.unnecessary_stops} time_through={r.time_through_s} s"
         f" stale_steps={r.stale_steps}" + (f" ({r.note})" if r.note else "")
+        + "".join(f"\n  disturbed {d}" for d in r.disturbed)
     )
 
 

@@ -6,6 +6,8 @@ ends with the referee's verdict and writes a bird's-eye PNG to the current folde
 """
 
 import argparse
+import contextlib
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -14,7 +16,7 @@ from giveway.runtime.config import RuntimeConfig
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.bridge_cli import decision_printer, verdict_line
-from giveway.sim.episode import Episode, Trace
+from giveway.sim.episode import WARMUP_LEAD, Episode, Trace
 from giveway.sim.stack import Stack
 
 
@@ -31,6 +33,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--png", default="giveway-demo.png", help="bird's-eye plot (default ./giveway-demo.png)"
     )
     parser.add_argument("--logs", help="keep the services' logs here (default: temporary)")
+    parser.add_argument(
+        "--record",
+        metavar="JSONL",
+        help="write every YieldDecision (with its agent verdicts) here, one JSON object per line",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,14 +58,19 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {sc.name} episode {sc.episode_seed}: priority flow {sc.density} veh/h, "
             f"ego departs at {sc.ego_depart:.1f} s"
         )
-        with Stack(logs) as stack:
+        with Stack(logs) as stack, contextlib.ExitStack() as files:
             endpoint = stack.start(sc.net)
             emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")
             episodes: list[Episode] = []
             printer = decision_printer(
                 emit, lambda: episodes[0] if episodes else None
             )
-            link = PipelineLink(RuntimeConfig(connect=[endpoint]), on_decision=printer)
+            if args.record:
+                record = files.enter_context(Path(args.record).open("w"))
+                on_decision = _recording(printer, record, lambda: episodes[0] if episodes else None)
+            else:
+                on_decision = printer
+            link = PipelineLink(RuntimeConfig(connect=[endpoint]), on_decision=on_decision)
             trace = Trace()
             try:
                 episodes.append(
@@ -100,3 +112,18 @@ def run(args: argparse.Namespace) -> int:
         )
     emit(f"bird's-eye plot: {png.resolve()}  ({time.monotonic() - started:.1f} s in all)")
     return 0 if not dead else 1
+
+
+def _recording(printer, record, episode):
+    """The printer, and each decision as one JSON line: its simulation time ``t`` [s], the
+    SUMO vehicle behind each track it names, and the message."""
+
+    def on_decision(msg) -> None:
+        printer(msg)
+        ep = episode()
+        tracks = {a.track_id for a in getattr(msg.decision, "agents", [])}
+        names = {t: ep.vehicle_of(t) for t in sorted(tracks)} if ep is not None else {}
+        line = {"t": round(msg.source_stamp - WARMUP_LEAD, 3), "vehicles": names}
+        record.write(json.dumps(line)[:-1] + f', "message": {msg.model_dump_json()}}}\n')
+
+    return on_decision

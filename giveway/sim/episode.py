@@ -87,7 +87,7 @@ class Result:
     note: str = ""
     disturbed: list[str] = field(
         default_factory=list
-    )  # "vehicle@time:accel" of each disturbed priority vehicle
+    )  # "vehicle@time:accel (speed, leader and gap)" of each disturbed priority vehicle
 
     def verdict(self) -> dict[str, Any]:
         return asdict(self)
@@ -342,6 +342,7 @@ class Episode:
                     frozenset(a.foe_edges),
                     frozenset(a.foe_internal),
                     net.getLane(a.incoming_lane).getEdge().getID(),
+                    frozenset(a.foe_links),
                 )
                 for a in route.areas
             ],
@@ -541,6 +542,7 @@ class Episode:
                 continue
             lane = traci.vehicle.getLaneID(vid)
             lead = traci.vehicle.getLeader(vid, rng)
+            edges, at = traci.vehicle.getRoute(vid), traci.vehicle.getRouteIndex(vid)
             others.append(
                 referee.Other(
                     vid,
@@ -551,6 +553,8 @@ class Episode:
                     traci.vehicle.getSpeed(vid),
                     traci.vehicle.getAcceleration(vid),
                     lead[0] if lead else None,
+                    lead[1] if lead else None,
+                    edges[at + 1] if 0 <= at < len(edges) - 1 else None,
                 )
             )
             if self.trace is not None:
@@ -597,5 +601,7 @@ class Episode:
             sc.ego_depart,
             sc.density,
             note,
-            [f"{v}@{t:.1f}:{a:.2f}" for v, (t, a) in monitor.disturbed.items()] if monitor else [],
+            [f"{v}@{t:.1f}:{a:.2f} ({why})" for v, (t, a, why) in monitor.disturbed.items()]
+            if monitor
+            else [],
         )

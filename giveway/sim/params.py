@@ -62,6 +62,11 @@ class RefereeParams(_Frozen):
     disturb_range: float = Field(
         60.0, gt=0.0, description="[m] priority vehicles this close to the junction are watched"
     )
+    disturb_headway: float = Field(
+        2.0,
+        gt=0.0,
+        description="[s] a vehicle following ego brakes because of ego only within this time gap",
+    )
     area_exit_distance: float = Field(
         20.0, ge=0.0, description="[m] past the junction exit ego still occupies the area"
     )

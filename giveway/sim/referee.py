@@ -90,6 +90,8 @@ class Other:
     speed: float  # [m/s]
     accel: float  # [m/s²]
     leader: str | None  # vehicle ahead within the disturbance range
+    leader_gap: float | None = None  # [m] to that vehicle's rear
+    next_edge: str | None = None  # the edge its route takes after this one
 
 
 @dataclass
@@ -100,6 +102,7 @@ class Area:
     foe_edges: frozenset[str]  # incoming edges with priority over ego
     foe_internal: frozenset[str]  # internal lanes of their links
     ego_edge: str
+    foe_links: frozenset[tuple[str, str]] = frozenset()  # (from, to) edges of those links
 
 
 @dataclass
@@ -107,17 +110,35 @@ class Monitor:
     params: RefereeParams
     areas: list[Area]
     ego: str
-    disturbed: dict[str, tuple[float, float]] = field(
+    disturbed: dict[str, tuple[float, float, str]] = field(
         default_factory=dict
-    )  # vehicle -> (time, accel)
+    )  # vehicle -> (time, accel, what it saw: speed, leader and gap, so a reader can tell why)
     unnecessary_stops: list[float] = field(default_factory=list)
     justified_stops: list[float] = field(default_factory=list)
     _stopped: bool = False
 
+    def _close_behind_ego(self, other: Other) -> bool:
+        """Following ego closely enough that ego is why it brakes: a car far behind ego
+        (seen: 49 m at 6.8 m/s, yielding at its own entry of a roundabout) brakes for
+        something else."""
+        if other.leader != self.ego or other.leader_gap is None:
+            return False
+        return other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
+
     def _priority_near(self, area: Area, other: Other, horizon_m: float) -> bool:
         if other.lane in area.foe_internal:
             return True
-        return other.edge in area.foe_edges and other.lane_length - other.lane_pos <= horizon_m
+        return self._on_foe_link(area, other) and other.lane_length - other.lane_pos <= horizon_m
+
+    @staticmethod
+    def _on_foe_link(area: Area, other: Other) -> bool:
+        """On an incoming edge of a foe link and taking it (a car on the same edge that turns
+        off through a link that does not meet ego's is no foe)."""
+        if other.edge not in area.foe_edges:
+            return False
+        if not area.foe_links or other.next_edge is None:
+            return True
+        return (other.edge, other.next_edge) in area.foe_links
 
     def update(
         self,
@@ -140,8 +161,8 @@ class Monitor:
                         or o.edge == area.ego_edge
                     ):
                         continue
-                    if self._priority_near(area, o, p.disturb_range) or o.leader == self.ego:
-                        self.disturbed[o.id] = (t, o.accel)
+                    if self._priority_near(area, o, p.disturb_range) or self._close_behind_ego(o):
+                        self.disturbed[o.id] = (t, o.accel, _situation(o))
         stopped = ego_speed < p.stopped_speed
         if stopped and not self._stopped and not ego_has_close_leader:
             for area in self.areas:
@@ -156,7 +177,12 @@ class Monitor:
     def _within_gap(self, area: Area, o: Other) -> bool:
         if o.lane in area.foe_internal:
             return True
-        if o.edge not in area.foe_edges:
+        if not self._on_foe_link(area, o):
             return False
         remaining = max(0.0, o.lane_length - o.lane_pos)
         return remaining / max(o.speed, 0.1) < self.params.critical_gap
+
+
+def _situation(o: Other) -> str:
+    ahead = f"leader {o.leader} at {o.leader_gap:.1f} m" if o.leader and o.leader_gap is not None else "no leader"
+    return f"v={o.speed:.1f} m/s on {o.lane}, {ahead}"

@@ -26,6 +26,7 @@ class YieldArea:
     exit_s: float  # [m] along the route where the outgoing lane begins
     foe_edges: tuple[str, ...]  # incoming edges with a major (priority) link at the junction
     foe_internal: tuple[str, ...]  # internal lanes of those major links
+    foe_links: tuple[tuple[str, str], ...] = ()  # (from edge, to edge) of those major links
 
 
 @dataclass
@@ -73,7 +74,7 @@ def lane_route(net: sumolib.net.Net, edges: list[str], first_lane: str) -> LaneR
             via = outs[0].getToLane().getID() if outs else ""
         lane = conn.getToLane()
         if conn.getState() in YIELD_STATES:
-            foes, foe_internal = _major_links(net, conn)
+            foes, foe_internal, foe_links = _major_links(net, conn)
             areas.append(
                 YieldArea(
                     conn.getFrom().getToNode().getID(),
@@ -84,6 +85,7 @@ def lane_route(net: sumolib.net.Net, edges: list[str], first_lane: str) -> LaneR
                     s,
                     foes,
                     foe_internal,
+                    foe_links,
                 )
             )
         offsets[lane.getID()] = s
@@ -94,20 +96,36 @@ def lane_route(net: sumolib.net.Net, edges: list[str], first_lane: str) -> LaneR
 
 def _major_links(
     net: sumolib.net.Net, ego_conn: sumolib.net.connection.Connection
-) -> tuple[tuple, tuple]:
-    """Incoming edges of ego's junction with a major link ('M'), and those links' internal lanes."""
+) -> tuple[tuple, tuple, tuple]:
+    """Incoming edges of ego's junction with a major link ('M') that SUMO's junction logic
+    makes a foe of ego's link, and those links' internal lanes. A major link that is no foe
+    (a roundabout's exit beside ego's entry) does not meet ego: its vehicles' braking is
+    theirs, not a disturbance."""
     junction = ego_conn.getFrom().getToNode()
+    ego_index = junction.getLinkIndex(ego_conn)
+
+    def foe(c: sumolib.net.connection.Connection) -> bool:
+        index = junction.getLinkIndex(c)
+        if ego_index < 0 or index < 0 or not junction.hasFoes():
+            return True  # no request table to tell: count it
+        return junction.areFoes(ego_index, index)
+
     edges: list[str] = []
     internal: list[str] = []
+    links: list[tuple[str, str]] = []
     for edge in junction.getIncoming():
         if edge.getID().startswith(":") or edge.getID() == ego_conn.getFrom().getID():
             continue
         majors = [
-            c for nxt in edge.getOutgoing() for c in edge.getConnections(nxt) if c.getState() == "M"
+            c
+            for nxt in edge.getOutgoing()
+            for c in edge.getConnections(nxt)
+            if c.getState() == "M" and foe(c)
         ]
         if majors and edge.getID() not in edges:
             edges.append(edge.getID())
         for c in majors:
+            links.append((edge.getID(), c.getTo().getID()))
             via = c.getViaLaneID()
             while via:
                 internal.append(via)
@@ -117,7 +135,7 @@ def _major_links(
                     if o.getToLane().getID().startswith(":")
                 ]
                 via = outs[0].getToLane().getID() if outs else ""
-    return tuple(edges), tuple(dict.fromkeys(internal))
+    return tuple(edges), tuple(dict.fromkeys(internal)), tuple(dict.fromkeys(links))
 
 
 def ego_route_message(net: sumolib.net.Net, route: LaneRoute, stamp: float) -> EgoRoute:

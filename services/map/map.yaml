@@ -18,7 +18,6 @@ max_origin_distance: 50000.0
 # subscriber now and then when it joins right as the map service starts (measured:
 # about 1 in 4 on loopback); a repeat reaches it within this time. Same content and
 # content_hash each time, so subscribers rebuild only when the hash changes.
-republish_period: 2.0
 routing:
   # Routes may change lanes to a neighbour (lanelet2's RoutingGraph does too).
   lane_changes: true

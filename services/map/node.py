@@ -24,13 +24,11 @@ class MapNode:
         lanes, stop_lines = model.to_messages()
         lanes_pub, stops_pub = self.node.publisher("map/lanes"), self.node.publisher("map/stop_lines")
 
-        def publish() -> None:
-            # The map has no time of its own: stamp 0 is "valid from the start".
-            lanes_pub.put(lanes, stamp=0.0)
-            stops_pub.put(stop_lines, stamp=0.0)
-
-        publish()
-        self.node.every(params.republish_period, publish)
+        # The map has no time of its own: stamp 0 is "valid from the start". Both streams
+        # are latched: the runtime keeps them for late joiners and puts them again every
+        # few seconds.
+        lanes_pub.put(lanes, stamp=0.0)
+        stops_pub.put(stop_lines, stamp=0.0)
         counts = model.counts()
         self.node.log.info(
             "map_published",

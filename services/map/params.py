@@ -34,8 +34,4 @@ class MapParams(BaseModel):
     max_origin_distance: float = Field(
         default=50_000.0, gt=0.0, description="[m] a Lanelet2 node farther than this from the origin is an error"
     )
-    republish_period: float = Field(
-        default=2.0, gt=0.0, le=3600.0,
-        description="[s] between repeats of the latched map (same content, same hash, new seq)",
-    )
     routing: Routing = Routing()

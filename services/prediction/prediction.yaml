@@ -1,7 +1,7 @@
 # Prediction service defaults (units in brackets; see README.md for why each value).
 seed: 0                        # [-] particle filter random generator
 particles: 50                  # [-] per track (OpenPlanner uses 50)
-horizon: 6.0                   # [s] time horizon of each trajectory
+horizon: 10.0                  # [s] time horizon of each trajectory
 time_step: 0.25                # [s] trajectory point spacing (25 points <= 200; keeps PredictedObjects small)
 min_distance: 30.0             # [m] lane sequences reach at least this far
 max_modes: 16                  # [-] schema limit MAX_MODES

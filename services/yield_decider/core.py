@@ -265,7 +265,8 @@ def check_paths(
     # per point instead of two per pair (the reference's cos(yaw - yaw_k), up to rounding)
     cq, sq = np.cos(pyaw), np.sin(pyaw)
     cq, sq = cq[q], sq[q]
-    cp = np.abs(cq * cw + sq * sw)
+    cos_d = cq * cw + sq * sw
+    cp = np.abs(cos_d)
     sp = np.abs(sq * cw - cq * sw)
     path_of = pid[q]
     al, aw = half_length[path_of], half_width[path_of]
@@ -276,9 +277,13 @@ def check_paths(
         return results
     lon_gap, lat_gap, path_of = lon_gap[box], lat_gap[box], path_of[box]
     s_n = s_w[n[box]]
-    lag = pt[q[box]] - (s_n - ego.s) / ego.speed  # > 0: the agent gets there after ego
+    lag = pt[q[box]] - ego.arrival[c0:c1][n[box]]  # > 0: the agent gets there after ego
     ttc = np.abs(lag)
-    hit = (lag < params.time_threshold) & (lag > -params.lead_time_threshold)
+    # an agent driving ego's way is followed or follows: a following gap, not a crossing one
+    follows = cos_d[box] > math.cos(math.radians(params.follow_heading))
+    after = np.where(follows, params.follow_time_threshold, params.time_threshold)
+    before = np.where(follows, params.follow_time_threshold, params.lead_time_threshold)
+    hit = (lag < after) & (lag > -before)
     # A mode collides when any of its pairs does; the reported pair is its colliding pair
     # of least TTC, else its in-box pair of least TTC (the first of equal ones). A mode's
     # pairs are consecutive.

@@ -122,9 +122,39 @@ class PathResult(NamedTuple):
 @dataclass(frozen=True)
 class EgoView:
     s: float  # [m] ego along the route
-    speed: float  # [m/s] used for the time costs, at least ego_min_speed
+    arrival: np.ndarray  # [s] when ego would reach each route waypoint going now (inf behind it)
     length: float
     width: float
+
+
+def arrival_times(
+    frame: RouteFrame, s_ego: float, speed: float, s_end: float, lanes: dict[str, Lane], params: DeciderParams
+) -> np.ndarray:
+    """Ego's time cost t_n to every route waypoint up to ``s_end`` if it went now: from its
+    speed, accelerating at ``ego_acceleration`` up to each lane's speed limit.
+
+    The paper's t_n = D / V holds for an ego at speed; from a stop it would be infinite, and
+    any floor speed makes far waypoints too late and near ones too early, so a waiting ego
+    misjudges both the gaps it could take and the ones it must not."""
+    out = np.full(len(frame.s), np.inf)
+    k0 = int(np.searchsorted(frame.s, s_ego, side="left"))
+    k1 = int(np.searchsorted(frame.s, s_end, side="right")) + 1
+    if k0 >= len(frame.s):
+        return out
+    s = frame.s[k0:k1]
+    limit = [lanes[i].speed_limit if i in lanes else params.ego_max_speed for i in frame.lane_ids[k0:k1]]
+    a2 = 2.0 * params.ego_acceleration
+    t, v, last = 0.0, max(speed, 0.0), s_ego
+    times = []
+    for sk, lim in zip(s.tolist(), limit, strict=True):
+        ds = sk - last
+        v_next = min(math.sqrt(v * v + a2 * ds), max(min(lim, params.ego_max_speed), v))
+        if ds > 0.0:
+            t += 2.0 * ds / max(v + v_next, 1e-6)
+        times.append(t)
+        v, last = v_next, sk
+    out[k0:k1] = times
+    return out
 
 
 _OUT_OF_RANGE = FollowerResult(False, None, math.nan, -math.inf)
@@ -560,7 +590,7 @@ def decide_with(
         state = DeciderState(stop_line=area.stop_line.id, last_kind=carried)
     view = EgoView(
         s=s_ego,
-        speed=max(ego.speed, params.ego_min_speed),
+        arrival=arrival_times(frame, s_ego, ego.speed, area.s_end, lanes, params),
         length=ego.dimensions.length,
         width=ego.dimensions.width,
     )

@@ -100,16 +100,34 @@ class DeciderParams(BaseModel):
             " it when ego arrives: no collision (time_threshold applies when it comes after)"
         ),
     )
+    follow_time_threshold: float = Field(
+        gt=0.0,
+        le=30.0,
+        description=(
+            "[s] for a pair where the agent drives ego's way (heading within follow_heading):"
+            " a time gap below this, before or after ego, is a collision"
+        ),
+    )
+    follow_heading: float = Field(
+        ge=0.0,
+        le=90.0,
+        description="[deg] an agent heading within this of the route's heading drives ego's way",
+    )
     lateral_safety: float = Field(
         ge=0.0, le=5.0, description="[m] lat_safety: box width w + 2·lat_safety"
     )
     longitudinal_safety: float = Field(
         ge=0.0, le=20.0, description="[m] long_safety: box length l + 2·long_safety"
     )
-    ego_min_speed: float = Field(
+    ego_acceleration: float = Field(
         gt=0.0,
-        le=30.0,
-        description="[m/s] ego's time costs use max(speed, this) so a stopped ego still judges gaps",
+        le=10.0,
+        description="[m/s²] ego's time costs: it pulls away at this acceleration (the FSM's max_accel)",
+    )
+    ego_max_speed: float = Field(
+        gt=0.0,
+        le=70.0,
+        description="[m/s] ego's time costs: its speed never exceeds this nor a lane's limit",
     )
     slow_agent_threshold: float = Field(
         ge=0.0,
@@ -212,8 +230,10 @@ class DeciderParams(BaseModel):
             raise ValueError(
                 "yield_kinds must not contain traffic_light: a signalised line is no give-way area"
             )
-        if self.emergency_ttc > min(self.time_threshold, self.lead_time_threshold):
-            raise ValueError("emergency_ttc must not exceed time_threshold nor lead_time_threshold")
+        if self.emergency_ttc > min(self.time_threshold, self.lead_time_threshold, self.follow_time_threshold):
+            raise ValueError(
+                "emergency_ttc must not exceed time_threshold, lead_time_threshold nor follow_time_threshold"
+            )
         return self
 
     @property

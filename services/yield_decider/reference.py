@@ -111,6 +111,7 @@ def check_paths(
     hi = max(hi, lo + 1)
     window = list(range(lo, min(hi, len(s_all))))
     ahead = [k for k in window if s_all[k] >= ego.s]
+    arrival = ego.arrival.tolist()
     half_l = ego.length / 2.0 + params.longitudinal_safety
     half_w = ego.width / 2.0 + params.lateral_safety
     results = []
@@ -146,14 +147,19 @@ def check_paths(
                 cy, sy = math.cos(yaw_all[k]), math.sin(yaw_all[k])
                 lon = (x - wx) * cy + (y - wy) * sy
                 lat = -(x - wx) * sy + (y - wy) * cy
-                cp, sp = abs(math.cos(yaw - yaw_all[k])), abs(math.sin(yaw - yaw_all[k]))
+                cos_d = math.cos(yaw - yaw_all[k])
+                cp, sp = abs(cos_d), abs(math.sin(yaw - yaw_all[k]))
                 lon_gap = abs(lon) - (half_l + cp * al + sp * aw)
                 lat_gap = abs(lat) - (half_w + sp * al + cp * aw)
                 if not (lon_gap < 0.0 and lat_gap < 0.0):
                     continue
-                lag = t - (s_all[k] - ego.s) / ego.speed  # > 0: the agent gets there after ego
+                lag = t - arrival[k]  # > 0: the agent gets there after ego
                 ttc = abs(lag)
-                if -params.lead_time_threshold < lag < params.time_threshold:
+                if cos_d > math.cos(math.radians(params.follow_heading)):
+                    after = before = params.follow_time_threshold
+                else:
+                    after, before = params.time_threshold, params.lead_time_threshold
+                if -before < lag < after:
                     hit_s = min(hit_s, s_all[k])
                     if hit_best is None or ttc < hit_best[0]:
                         hit_best = (ttc, lat_gap, lon_gap)

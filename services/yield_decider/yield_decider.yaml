@@ -14,17 +14,20 @@ max_yaw_deviation: 15.0            # [deg]
 follower_lane_check: true
 intersect_distance: 1.5            # [m]
 stop_line_tolerance: 0.5           # [m]
-time_threshold: 3.0                # [s]
-lead_time_threshold: 3.0           # [s]
+time_threshold: 2.0                # [s]
+lead_time_threshold: 1.5           # [s]
+follow_time_threshold: 1.5         # [s]
+follow_heading: 45.0               # [deg]
 lateral_safety: 0.15               # [m]
 longitudinal_safety: 3.5           # [m]
-ego_min_speed: 3.0                 # [m/s]
+ego_acceleration: 1.0              # [m/s²] = fsm max_accel
+ego_max_speed: 8.33                # [m/s] = fsm cruise_speed
 slow_agent_threshold: 5.0          # [m/s]
 slow_agent_speed: 5.0              # [m/s]
 slow_agent_stop_line_distance: 8.0 # [m]
 blocked_distance: 12.0             # [m]
 blocked_lateral_margin: 0.5        # [m]
-min_mode_probability: 0.1
+min_mode_probability: 0.02
 reprediction_horizon: 8.0          # [s]
 reprediction_step: 0.5             # [s]
 hold_enabled: true

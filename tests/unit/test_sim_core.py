@@ -1,6 +1,7 @@
 """Pure parts of the closed loop: pose conversion, speed commands, baselines, referee, routes, scenarios."""
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -95,8 +96,8 @@ def test_referee_reads_sumo_files_and_applies_its_thresholds(tmp_path: Path):
     assert referee.read_collisions(tmp_path / "missing.xml", "ego") == []
 
 
-def _other(vid, edge, lane, pos, length, speed, accel, leader=None):
-    return referee.Other(vid, edge, lane, pos, length, speed, accel, leader)
+def _other(vid, edge, lane, pos, length, speed, accel, leader=None, gap=None):
+    return referee.Other(vid, edge, lane, pos, length, speed, accel, leader, gap)
 
 
 def test_monitor_judges_disturbance_and_unnecessary_stops():
@@ -121,6 +122,37 @@ def test_monitor_judges_disturbance_and_unnecessary_stops():
         ],
     )
     assert list(m.disturbed) == ["p"]
+    assert "v=8.0 m/s on main_0" in m.disturbed["p"][2]
+
+
+def test_a_car_turning_off_through_a_link_that_does_not_meet_ego_is_not_disturbed():
+    area = referee.Area(
+        "J", 100.0, 110.0, frozenset({"main"}), frozenset({":J_1_0"}), "minor",
+        frozenset({("main", "east")}),
+    )
+    m = referee.Monitor(RefereeParams(), [area], "ego")
+    exiting = _other("x", "main", "main_0", 80.0, 100.0, 8.0, -4.5)
+    through = _other("p", "main", "main_0", 70.0, 100.0, 8.0, -4.0)
+    m.update(3.0, 105.0, 4.0, False, [replace(exiting, next_edge="south"), replace(through, next_edge="east")])
+    assert list(m.disturbed) == ["p"]
+
+
+def test_a_car_behind_ego_is_disturbed_only_within_the_headway():
+    area = referee.Area("J", 100.0, 110.0, frozenset({"main"}), frozenset({":J_1_0"}), "minor")
+    m = referee.Monitor(RefereeParams(), [area], "ego")
+    # both follow ego on an edge the referee does not watch; 10 m at 8 m/s is 1.25 s, 49 m is 6 s
+    m.update(
+        3.0,
+        112.0,
+        6.0,
+        False,
+        [
+            _other("near", "out", "out_0", 5.0, 100.0, 8.0, -4.0, "ego", 10.0),
+            _other("far", "ring", "ring_0", 5.0, 100.0, 8.0, -4.5, "ego", 49.0),
+        ],
+    )
+    assert list(m.disturbed) == ["near"]
+    assert "leader ego at 10.0 m" in m.disturbed["near"][2]
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +167,8 @@ def test_route_runs_incoming_internal_outgoing_with_a_yield_area(roundabout):
     assert route.lanes[1].startswith(":rS_") and "ring_SE_0" in route.lanes
     (area,) = route.areas  # only the roundabout entry gives way
     assert area.incoming_lane == "in_S_0" and area.foe_edges == ("ring_WS",)
+    # SUMO's request table: the ring's through link meets ego's entry, the exit beside it does not
+    assert area.foe_links == (("ring_WS", "ring_SE"),)
     assert area.stop_s == pytest.approx(net.getLane("in_S_0").getLength())
     msg = ego_route_message(net, route, 3.0)
     assert msg.lane_ids[0] == "in_S_0" and set(msg.lane_ids) == set(route.lanes)

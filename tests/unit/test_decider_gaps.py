@@ -1,0 +1,95 @@
+"""Ego's time costs from its kinematics, and the crossing versus following time windows."""
+
+import math
+
+import numpy as np
+import pytest
+from giveway.services.yield_decider import core, reference, scenes
+from giveway.services.yield_decider.decision import (
+    DeciderState,
+    arrival_times,
+    cached_route_frame,
+    ego_on_route,
+    map_index,
+)
+from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+
+from giveway.runtime.params import load_params
+
+P = load_params(DeciderParams, DEFAULT_PARAMS)
+
+
+def with_params(**kw) -> DeciderParams:
+    return DeciderParams.model_validate({**P.model_dump(), **kw})
+
+
+def _arrivals(speed: float, params: DeciderParams = P):
+    sc = scenes.highway_merge()
+    inputs = sc.inputs()
+    ego = inputs.ego.model_copy(update={"speed": speed})
+    frame = cached_route_frame(inputs.route, params)
+    s_ego, _ = ego_on_route(frame, ego)
+    lanes = map_index(inputs.lanes).lanes
+    return frame, s_ego, arrival_times(frame, s_ego, speed, s_ego + 60.0, lanes, params)
+
+
+def test_a_standing_ego_reaches_a_waypoint_as_it_accelerates():
+    params = with_params(ego_acceleration=1.5, ego_max_speed=30.0)
+    frame, s_ego, t = _arrivals(0.0, params)
+    ahead = (frame.s > s_ego + 1.0) & (frame.s < s_ego + 40.0)
+    d = frame.s[ahead] - s_ego
+    # d = a t² / 2 while below every limit (ramp 22.2 m/s is reached only after 164 m)
+    np.testing.assert_allclose(t[ahead], np.sqrt(2.0 * d / 1.5), rtol=1e-3)
+    assert np.all(np.isinf(t[frame.s < s_ego - 1e-9]))  # behind ego: never
+    assert np.all(np.isinf(t[frame.s > s_ego + 62.0]))  # beyond the area: not needed
+
+
+def test_ego_at_its_top_speed_keeps_it_and_the_lane_limit_caps_it():
+    frame, s_ego, t = _arrivals(P.ego_max_speed)
+    ahead = (frame.s > s_ego + 1.0) & (frame.s < s_ego + 40.0)
+    np.testing.assert_allclose(t[ahead], (frame.s[ahead] - s_ego) / P.ego_max_speed, rtol=1e-3)
+    # a faster ego is not modelled slowing down to the lane's limit (it may be braking already)
+    _, _, t_fast = _arrivals(25.0, with_params(ego_max_speed=20.0))
+    assert t_fast[ahead][-1] == pytest.approx((frame.s[ahead][-1] - s_ego) / 25.0, rel=1e-3)
+
+
+def test_the_kinematic_time_is_earlier_than_a_floor_speed_far_away_and_later_near():
+    params = with_params(ego_acceleration=1.0, ego_max_speed=30.0)
+    frame, s_ego, t = _arrivals(0.0, params)
+    k_near = int(np.searchsorted(frame.s, s_ego + 2.0))
+    k_far = int(np.searchsorted(frame.s, s_ego + 30.0))
+    # the old floor of 3 m/s: 0.67 s to 2 m and 10 s to 30 m; from a stop at 1 m/s² 2 s and 7.7 s
+    assert t[k_near] > (frame.s[k_near] - s_ego) / 3.0
+    assert t[k_far] < (frame.s[k_far] - s_ego) / 3.0
+    assert t[k_far] == pytest.approx(math.sqrt(2.0 * (frame.s[k_far] - s_ego)), rel=1e-3)
+
+
+def _kinds(impl, inputs, track: int) -> dict[tuple[float, float], bool]:
+    """Whether ``track`` is yielded to, by (follow_time_threshold, crossing thresholds)."""
+    out = {}
+    for follow in (0.2, 6.0):
+        for crossing in (0.2, 6.0):
+            params = with_params(
+                follow_time_threshold=follow,
+                time_threshold=crossing,
+                lead_time_threshold=crossing,
+                emergency_ttc=0.1,
+            )
+            d, _ = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
+            out[follow, crossing] = track in getattr(d.decision, "yield_to", [])
+    return out
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_merging_car_is_judged_by_the_following_window(impl):
+    """The main-road car drives ego's way where the ramp joins (least gap 0.31 s): only
+    follow_time_threshold decides, whatever the crossing thresholds are."""
+    kinds = _kinds(impl, scenes.highway_merge(main_x=-130.0).inputs(), 40)
+    assert kinds == {(0.2, 0.2): False, (0.2, 6.0): False, (6.0, 0.2): True, (6.0, 6.0): True}
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_crossing_car_is_judged_by_the_crossing_window(impl):
+    """Figure 4's A3 crosses ego's path (TTC 0.25 s): follow_time_threshold has no say."""
+    kinds = _kinds(impl, scenes.figure4().inputs(), 3)
+    assert kinds == {(0.2, 0.2): False, (6.0, 0.2): False, (0.2, 6.0): True, (6.0, 6.0): True}
