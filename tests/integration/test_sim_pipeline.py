@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from giveway.schemas.v1 import YieldDecision
 
 REPO = Path(__file__).resolve().parents[2]
 SERVICE_CLIS = ("map", "prediction", "yield_decider", "fsm")
@@ -28,12 +29,26 @@ def run(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProc
 
 
 def test_demo_runs_the_pipeline_and_ends_with_a_verdict_and_a_png(tmp_path: Path):
-    done = run("demo", "--logs", str(tmp_path / "logs"), cwd=tmp_path, timeout=180)
+    record = tmp_path / "decisions.jsonl"
+    done = run(
+        "demo", "--logs", str(tmp_path / "logs"), "--record", str(record), cwd=tmp_path, timeout=180
+    )
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert "VERDICT" in done.stdout
     assert "FSM - -> " in done.stdout  # the first behaviour state arrived from the FSM process
     assert (tmp_path / "giveway-demo.png").stat().st_size > 10_000
     assert "stale_steps=0" in done.stdout, done.stdout[-2000:]
+    # every decision of the episode, readable without our code: JSON with the SUMO names
+    lines = [json.loads(line) for line in record.read_text().splitlines()]
+    assert len(lines) > 100
+    decisions = [YieldDecision.model_validate(line["message"]) for line in lines]
+    assert {d.decision.kind for d in decisions} >= {"yield", "committed"}
+    yields = [(line, d) for line, d in zip(lines, decisions, strict=True) if d.decision.kind == "yield"]
+    line, d = yields[0]
+    # each track it yields to is named by its SUMO vehicle
+    assert all(line["vehicles"].get(str(t)) for t in d.decision.yield_to), line["vehicles"]
+    times = [line["t"] for line in lines]
+    assert times == sorted(times)
 
 
 def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
