@@ -14,7 +14,7 @@ class PredictionParams(BaseModel):
 
     seed: int = Field(0, ge=0, description="seed of the particle filter's random generator [-]")
     particles: int = Field(50, ge=2, le=10_000, description="particles per track [-]")
-    horizon: float = Field(6.0, gt=0.0, le=60.0, description="prediction time horizon [s]")
+    horizon: float = Field(10.0, gt=0.0, le=60.0, description="prediction time horizon [s]")
     time_step: float = Field(0.25, gt=0.0, le=5.0, description="spacing of trajectory points [s]")
     min_distance: float = Field(
         30.0, ge=0.0, description="lane sequences reach at least this far ahead [m]"

@@ -301,3 +301,12 @@ def test_message_of_busy_grid_revalidates_and_bad_modes_still_raise():
     broken = agent._replace(modes=(ModePrediction("forward", 1.0, (), bad),))
     with pytest.raises(ValidationError):
         to_message(type(result)([broken], []), ol.objects, stamp=ol.stamp, source_seq=9)
+
+
+def test_the_yaml_defaults_are_the_code_defaults():
+    """prediction.yaml is what the service runs with; the model's own defaults (used by the
+    benchmark and these tests) must not drift from it."""
+    from giveway.runtime.params import load_params
+    from giveway.services.prediction.params import DEFAULT_PARAMS
+
+    assert load_params(PredictionParams, DEFAULT_PARAMS) == PredictionParams()
