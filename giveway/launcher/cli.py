@@ -281,11 +281,14 @@ class Launch:
         while not path.exists():
             time.sleep(0.05)
         with path.open() as f:
+            partial = ""
             while not self.stop_requested.is_set():
-                line = f.readline()
-                if not line:
+                line = partial + f.readline()
+                if not line.endswith("\n"):
+                    partial = line  # the watcher is still writing it: read the rest first
                     time.sleep(0.05)
                     continue
+                partial = ""
                 try:
                     change = json.loads(line)
                 except json.JSONDecodeError:

@@ -35,7 +35,9 @@ def watch(args: argparse.Namespace) -> int:
 
     def on_change(service: str, alive: bool) -> None:
         if service != WATCHER:
-            print(json.dumps({"service": service, "alive": alive}), flush=True)
+            # one write per line: the launcher reads this file while the log shares it
+            sys.stdout.write(json.dumps({"service": service, "alive": alive}) + "\n")
+            sys.stdout.flush()
 
     node.watch_liveliness(on_change)
     node.run()

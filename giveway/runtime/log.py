@@ -44,7 +44,10 @@ class Logger:
             kv = " ".join(f"{k}={_fmt(v)}" for k, v in fields.items())
             line = f"{stamp} {self.service:<13} {level.upper():<7} {event}" + (f" {kv}" if kv else "")
         with self._lock:
-            print(line, file=self._stream, flush=True)
+            # one write per line: with PYTHONUNBUFFERED, print() writes the text and its
+            # newline separately, and a process sharing the file can land in between
+            self._stream.write(line + "\n")
+            self._stream.flush()
 
 
 def _fmt(value: Any) -> str:
