@@ -123,7 +123,11 @@ def _recording(printer, record, episode):
         ep = episode()
         tracks = {a.track_id for a in getattr(msg.decision, "agents", [])}
         names = {t: ep.vehicle_of(t) for t in sorted(tracks)} if ep is not None else {}
-        line = {"t": round(msg.source_stamp - WARMUP_LEAD, 3), "vehicles": names}
-        record.write(json.dumps(line)[:-1] + f', "message": {msg.model_dump_json()}}}\n')
+        line = {
+            "t": round(msg.source_stamp - WARMUP_LEAD, 3),
+            "vehicles": names,
+            "message": msg.model_dump(mode="json"),
+        }
+        record.write(json.dumps(line) + "\n")
 
     return on_decision

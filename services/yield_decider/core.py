@@ -270,7 +270,7 @@ def check_paths(
     lag = pt[q[box]] - ego.arrival[c0:c1][n[box]]  # > 0: the agent gets there after ego
     ttc = np.abs(lag)
     # an agent driving ego's way is followed or follows: a following gap, not a crossing one
-    follows = cos_d[box] > math.cos(math.radians(params.follow_heading))
+    follows = cos_d[box] > params.follow_heading_cos
     after = np.where(follows, params.follow_time_threshold, params.time_threshold)
     before = np.where(follows, params.follow_time_threshold, params.lead_time_threshold)
     hit = (lag < after) & (lag > -before)

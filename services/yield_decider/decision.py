@@ -754,7 +754,9 @@ def _choose(
     state = replace(state, committed=committed)
     if colliders:
         reason = (
-            f"yield to {_ids(yield_to)}: min TTC {min_ttc:.2f} s < {params.time_threshold} s inside the safety box"
+            f"yield to {_ids(yield_to)}: min TTC {min_ttc:.2f} s inside the safety box, within a time"
+            f" window (crossing: {params.time_threshold} s after ego, {params.lead_time_threshold} s"
+            f" before; following: {params.follow_time_threshold} s)"
             + _right_of_way_note(line, colliders, objects, params)
         )
         variant = Yield(**common, yield_to=yield_to, min_ttc=min_ttc, held=False, reason=reason)

@@ -90,14 +90,18 @@ class DeciderParams(BaseModel):
     time_threshold: float = Field(
         gt=0.0,
         le=30.0,
-        description="[s] t_thresh: TTC below this inside the safety box is a collision",
+        description=(
+            "[s] t_thresh: an agent crossing ego's path that gets into the safety box less than"
+            " this after ego is a collision"
+        ),
     )
     lead_time_threshold: float = Field(
         gt=0.0,
         le=30.0,
         description=(
-            "[s] an agent in the safety box more than this BEFORE ego gets there has left"
-            " it when ego arrives: no collision (time_threshold applies when it comes after)"
+            "[s] an agent crossing ego's path that is in the safety box more than this BEFORE"
+            " ego gets there has left it when ego arrives: no collision (time_threshold"
+            " applies when it comes after)"
         ),
     )
     follow_time_threshold: float = Field(
@@ -235,6 +239,11 @@ class DeciderParams(BaseModel):
                 "emergency_ttc must not exceed time_threshold, lead_time_threshold nor follow_time_threshold"
             )
         return self
+
+    @property
+    def follow_heading_cos(self) -> float:
+        """cos(follow_heading): a pair whose heading difference has a larger cosine is a following one."""
+        return math.cos(math.radians(self.follow_heading))
 
     @property
     def max_yaw_deviation_rad(self) -> float:

@@ -156,7 +156,7 @@ def check_paths(
                     continue
                 lag = t - arrival[k]  # > 0: the agent gets there after ego
                 ttc = abs(lag)
-                if cos_d > math.cos(math.radians(params.follow_heading)):
+                if cos_d > params.follow_heading_cos:
                     after = before = params.follow_time_threshold
                 else:
                     after, before = params.time_threshold, params.lead_time_threshold
