@@ -927,12 +927,13 @@ class Predictor:
         out = np.empty((len(v0), len(t), 5))
         out[..., 0] = t
         vel = out[..., 4]
-        vel[...] = v0[:, None]
-        s = v0[:, None] * t[None, :]
-        s += batch.s0[:, None]
-        # Most modes keep their speed; only stop modes may need the stopping profile.
+        # Drivers keep their speed where the path lets them and slow down comfortably for
+        # its curves and lower limits (the profile the weighting expects); stop modes brake
+        # to their line instead.
         dist = batch.stop_s - batch.s0
-        stops = np.isfinite(dist).nonzero()[0]
+        going = ~np.isfinite(dist)
+        s, vel[...] = profiled_motion(batch, v0, t, going, p.comfort_decel)
+        stops = (~going).nonzero()[0]
         if len(stops):
             decel = stopping_decel(v0[stops], dist[stops], p.max_decel)
             brake, db = stops[decel > 0.0], decel[decel > 0.0]
@@ -964,6 +965,69 @@ class Predictor:
             value += knots[:, c]
             rows[:, c] = value if c < 3 else _wrap_path_angle(value)
         return out
+
+
+def profiled_motion(
+    batch: PathBatch, v0: Array, t: Array, going: NDArray[np.bool_], decel: float
+) -> tuple[Array, Array]:
+    """Arc length [m] and speed [m/s] of each mode at the times ``t`` for a driver who keeps
+    ``v0`` except where the path's speed bound makes it brake at ``decel`` (to a curve or a
+    lower limit ahead), and takes its speed back once past them. Only the modes ``going``
+    follow the profile; the others keep ``v0`` (the caller gives them their own).
+
+    Within a segment of the path table the bound is sqrt(B - 2 decel s) with B the next
+    row's speed bound, so each segment is an exact constant-speed part followed by an
+    exact braking part; the times at the segment ends then place every query."""
+    M, T = len(v0), len(t)
+    s = batch.s0[:, None] + v0[:, None] * t[None, :]
+    vel = np.repeat(v0[:, None], T, axis=1)
+    idx = (going & (v0 > 1e-3)).nonzero()[0]
+    if not len(idx):
+        return s, vel
+    paths = batch.paths
+    nseg = batch.count[idx] - 1
+    total = int(nseg.sum())
+    owner = np.repeat(np.arange(len(idx)), nseg)
+    seg_start = np.cumsum(nseg) - nseg
+    row = np.arange(total) - np.repeat(seg_start, nseg) + np.repeat(batch.first[idx], nseg)
+    s_col = paths.columns[0]
+    s0 = batch.s0[idx][owner]
+    sa = np.maximum(s_col.take(row), s0)
+    sb = np.maximum(s_col.take(row + 1), s0)
+    bound = paths.speed_bound.take(row + 1)
+    u = v0[idx][owner]
+    two_b = 2.0 * decel
+    # the constant-speed part ends where the bound falls to u
+    c_end = np.minimum(np.maximum((bound - u * u) / two_b, sa), sb)
+    t_const = (c_end - sa) / u
+    v_brake = np.sqrt(np.maximum(bound - two_b * c_end, 0.0))
+    v_end = np.sqrt(np.maximum(bound - two_b * sb, 0.0))
+    t_seg = t_const + (v_brake - v_end) / decel
+    t_end = np.cumsum(t_seg)
+    t_end -= np.repeat(t_end[seg_start] - t_seg[seg_start], nseg)
+    # one sorted axis for all modes: mode k's times offset by k (horizon + 1)
+    span = float(t[-1]) + 1.0
+    axis = np.minimum(t_end, span - 0.5) + owner * span
+    q = t[None, :] + (np.arange(len(idx)) * span)[:, None]
+    seg = np.searchsorted(axis, q, side="right")
+    past = seg >= np.repeat(seg_start + nseg, T).reshape(len(idx), T)  # beyond the path's end
+    seg = np.minimum(seg, total - 1)
+    tau = t[None, :] - (t_end.take(seg) - t_seg.take(seg))
+    tc = t_const.take(seg)
+    uu = u.take(seg)
+    braking = tau > tc + 1e-9  # the tolerance absorbs the rounding of the start times
+    v_q = np.where(braking, np.maximum(v_brake.take(seg) - decel * (tau - tc), v_end.take(seg)), uu)
+    s_q = np.where(
+        braking,
+        (bound.take(seg) - v_q * v_q) / two_b,
+        sa.take(seg) + uu * np.minimum(tau, tc),
+    )
+    s_q = np.minimum(s_q, sb.take(seg))
+    end = batch.length[idx][:, None]
+    s_q = np.where(past, end, s_q)
+    v_q = np.where(past, 0.0, v_q)
+    s[idx], vel[idx] = s_q, v_q
+    return s, vel
 
 
 def stopping_decel(v0: Array, distance: Array, max_decel: float) -> Array:

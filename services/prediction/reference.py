@@ -90,10 +90,15 @@ class ReferencePredictor(Predictor):
             else:
                 decel = min(v0 * v0 / (2.0 * dist), p.max_decel)
             t_stop = v0 / decel if decel > 0.0 else math.inf
+            going = not math.isfinite(dist) and v0 > 1e-3
+            profile = _profile(h.table[:, 0].tolist(), h.table[:, 4].tolist(), s0, v0, p.comfort_decel)
             for j, t in enumerate(self.t.tolist()):
-                tt = min(t, t_stop)
-                s = s0 + v0 * tt - 0.5 * decel * tt * tt
-                vel = 0.0 if t >= t_stop else max(v0 - decel * t, 0.0)
+                if going:
+                    s, vel = _profiled(profile, t, v0, p.comfort_decel, length)
+                else:
+                    tt = min(t, t_stop)
+                    s = s0 + v0 * tt - 0.5 * decel * tt * tt
+                    vel = 0.0 if t >= t_stop else max(v0 - decel * t, 0.0)
                 if s >= length:
                     vel = 0.0
                 s = min(max(s, 0.0), length)
@@ -108,3 +113,35 @@ class ReferencePredictor(Predictor):
                     vel,
                 )
         return out
+
+
+def _profile(s_col: list[float], v_target: list[float], s0: float, v0: float, decel: float) -> list[tuple]:
+    """Per segment of a path from ``s0`` on: (start time, start s, end s, constant-speed time,
+    speed where braking starts, speed at the end, speed bound B) for a driver keeping ``v0``
+    but braking at ``decel`` so as to be at most v_target at every point ahead."""
+    segments = []
+    t = 0.0
+    for k in range(len(s_col) - 1):
+        bound = min(v_target[j] ** 2 + 2.0 * decel * s_col[j] for j in range(k + 1, len(s_col)))
+        sa, sb = max(s_col[k], s0), max(s_col[k + 1], s0)
+        c_end = min(max((bound - v0 * v0) / (2.0 * decel), sa), sb)
+        t_const = (c_end - sa) / v0
+        v_brake = math.sqrt(max(bound - 2.0 * decel * c_end, 0.0))
+        v_end = math.sqrt(max(bound - 2.0 * decel * sb, 0.0))
+        segments.append((t, sa, sb, t_const, v_brake, v_end, bound))
+        t += t_const + (v_brake - v_end) / decel
+    segments.append((t, None, None, 0.0, 0.0, 0.0, 0.0))  # the path's end
+    return segments
+
+
+def _profiled(segments: list[tuple], t: float, v0: float, decel: float, length: float) -> tuple[float, float]:
+    """Arc length and speed at time ``t`` along a ``_profile``."""
+    for k in range(len(segments) - 1):
+        t0, sa, sb, t_const, v_brake, v_end, bound = segments[k]
+        if t < segments[k + 1][0]:
+            tau = t - t0
+            if tau <= t_const + 1e-9:
+                return min(sa + v0 * tau, sb), v0
+            v = max(v_brake - decel * (tau - t_const), v_end)
+            return min((bound - v * v) / (2.0 * decel), sb), v
+    return length, 0.0

@@ -394,7 +394,7 @@ def agent_paths(
         and not _waiting_at_own_line(obj, give_way_lanes, params)
         for i, obj in enumerate(objects)
     ]
-    for i in _blocked_by_ego(objects, slow, ego, params):
+    for i in _blocked_by_ego(objects, slow, ego, index, params):
         slow[i] = False
     slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> agents
     for i, obj in enumerate(objects):
@@ -465,18 +465,28 @@ def _box_points(x: float, y: float, yaw: float, length: float, width: float) -> 
 
 
 def _blocked_by_ego(
-    objects: Sequence[PredictedObject], slow: Sequence[bool], ego: EgoState, params: DeciderParams
+    objects: Sequence[PredictedObject],
+    slow: Sequence[bool],
+    ego: EgoState,
+    index: "MapIndex",
+    params: DeciderParams,
 ) -> list[int]:
     """Slow agents that stand because ego, or a vehicle standing for ego, is in their way:
     ego's body, or the one of such an agent, lies in the agent's corridor (its width plus
     ``blocked_lateral_margin`` to each side) less than ``blocked_distance`` ahead of its
     front. Re-predicting them at lane speed would drive them through ego, and ego, waiting
-    for them, would wait for ever; they keep their own (stopped) prediction."""
+    for them, would wait for ever; they keep their own (stopped) prediction.
+
+    The corridor follows the lanes of the agent's likeliest mode: a car waiting inside the
+    junction to turn has its nose pointing at ego's stop line, but its way bends off before
+    it; a straight corridor along its heading would take it for blocked, and ego would go
+    while it goes too. Agents with no lanes get the straight corridor."""
     if params.blocked_distance <= 0.0:
         return []
     cand = [i for i, k in enumerate(slow) if k]
     if not cand:
         return []
+    corridors = {i: _corridor(objects[i], index, params) for i in cand}
     d = ego.dimensions
     boxes = [_box_points(ego.pose.x, ego.pose.y, ego.pose.yaw, d.length, d.width)]
     blocked: list[int] = []
@@ -486,20 +496,39 @@ def _blocked_by_ego(
         pts = np.concatenate(boxes)
         for i in list(cand):
             o = objects[i].object
-            c, s = math.cos(o.yaw), math.sin(o.yaw)
-            dx, dy = pts[:, 0] - o.x, pts[:, 1] - o.y
-            ahead = dx * c + dy * s - o.length / 2.0
-            side = np.abs(dy * c - dx * s)
-            if np.any(
-                (ahead > 0.0)
-                & (ahead < params.blocked_distance)
-                & (side < o.width / 2.0 + params.blocked_lateral_margin)
-            ):
+            centre = corridors[i]
+            reach = o.width / 2.0 + params.blocked_lateral_margin
+            gap = np.hypot(pts[:, None, 0] - centre[None, :, 0], pts[:, None, 1] - centre[None, :, 1])
+            if np.any(gap.min(axis=1) < reach):
                 blocked.append(i)
                 cand.remove(i)
                 boxes.append(_box_points(o.x, o.y, o.yaw, o.length, o.width))
                 grew = True
     return blocked
+
+
+CORRIDOR_STEP = 0.5  # [m] spacing of a corridor's centre points: well under a corridor's half width
+
+
+def _corridor(obj: PredictedObject, index: "MapIndex", params: DeciderParams) -> np.ndarray:
+    """Centre points (k, 2) of the stretch from the agent's front to ``blocked_distance``
+    beyond it, along its likeliest mode's lanes (straight ahead when it has none)."""
+    o = obj.object
+    ahead = np.arange(0.0, params.blocked_distance + 1e-9, CORRIDOR_STEP)[1:] + o.length / 2.0
+    modes = [m for m in obj.modes if m.lane_ids]
+    line = index.polyline(tuple(max(modes, key=lambda m: m.probability).lane_ids)) if modes else None
+    if line is None:
+        return np.column_stack((o.x + ahead * math.cos(o.yaw), o.y + ahead * math.sin(o.yaw)))
+    s = float(line.arc_length(np.array([o.x]), np.array([o.y]))[0]) + ahead
+    inside = s <= line.s[-1]
+    x = np.interp(s[inside], line.s, line.line[:, 0])
+    y = np.interp(s[inside], line.s, line.line[:, 1])
+    # past the end of the known lanes: carry on straight
+    over = s[~inside] - line.s[-1]
+    yaw = float(line.seg_yaw[-1])
+    x = np.concatenate((x, line.line[-1, 0] + over * math.cos(yaw)))
+    y = np.concatenate((y, line.line[-1, 1] + over * math.sin(yaw)))
+    return np.column_stack((x, y))
 
 
 def _repredict(
