@@ -78,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
                 "reference_identical": identical,
                 "overhead_p99_ms": pipe.percentile(99) - floor.percentile(99)
                 - sum(c["p99"] for c in compute.values()),
+                "overhead_p50_ms": pipe.percentile(50) - floor.percentile(50)
+                - sum(c["p50"] for c in compute.values()),
+                # [ms] per stage: the answer's first sight on the stage's input hop to its output hop
+                "stage_ms": {"pipeline": pipe.stage_percentiles(), "floor": floor.stage_percentiles()},
             }
             for service, peak in pipe.peak_rss.items():
                 result["rss_mb"][service] = max(result["rss_mb"].get(service, 0.0), peak)
@@ -160,6 +164,22 @@ def print_table(result: dict, console: Console) -> None:
             f"{row['dropped']}/{row['sent']}", f"{row['reference_ratio']:.1f}x",
         )
     console.print(table)
+    stages = Table(title="per stage: input hop to output hop, pipeline (floor relay) [ms]")
+    stages.add_column("agents", justify="right")
+    names = ("prediction", "decider", "fsm")
+    for name in names:
+        stages.add_column(f"{name} p50", justify="right")
+        stages.add_column(f"{name} p99", justify="right")
+    for n, row in result["agents"].items():
+        got = row.get("stage_ms", {})
+        pipe, floor = got.get("pipeline", {}), got.get("floor", {})
+        cells = []
+        for name in names:
+            for q in ("p50", "p99"):
+                p, f = pipe.get(name, {}).get(q, float("nan")), floor.get(name, {}).get(q, float("nan"))
+                cells.append(f"{p:.1f} ({f:.1f})")
+        stages.add_row(n, *cells)
+    console.print(stages)
     console.print("peak RSS [MB]: " + ", ".join(f"{s} {v:.0f}" for s, v in result["rss_mb"].items()))
 
 

@@ -3,14 +3,16 @@
 Source → relay → relay → relay → sink, the same number of processes and hops as
 bridge → prediction → decider → fsm → bridge, each relay publishing the size the
 real stage publishes, doing no work. What this costs is what transport alone
-costs on this machine, measured in the same run as the pipeline.
+costs on this machine, measured in the same run as the pipeline. The bench listens on
+the intermediate hops too, as it does on the pipeline's (payload sizes, stage spans), so
+both chains carry the same fan-out.
 """
 
 import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import zenoh
@@ -19,12 +21,16 @@ from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace
 
 HOPS = ("perception/objects", "prediction/objects", "decision/yield", "behavior/state")
+# The relay between HOPS[i] and HOPS[i + 1] stands for the service that answers on HOPS[i + 1].
+STAGE_NAMES = ("prediction", "decider", "fsm")
 
 
 @dataclass(frozen=True)
 class FloorResult:
     latencies_ms: list[float]
     sent: int
+    # [ms] per relay, as the pipeline's stages (giveway.bench.pipeline.STAGES): its input hop to its output hop
+    stage_ms: dict[str, list[float]] = field(default_factory=dict)
 
     @property
     def dropped(self) -> int:
@@ -32,6 +38,10 @@ class FloorResult:
 
     def percentile(self, q: float) -> float:
         return float(np.percentile(self.latencies_ms, q)) if self.latencies_ms else float("nan")
+
+    def stage_percentiles(self) -> dict[str, dict[str, float]]:
+        return {s: {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99))}
+                for s, v in self.stage_ms.items() if v}
 
 
 def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float, vehicle: str = "floor") -> FloorResult:
@@ -52,6 +62,17 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
     sent_at: dict[int, float] = {}
     latencies: list[float] = []
     lock = threading.Lock()
+    # probe -> arrival on each hop, the first one its send time
+    seen_at: list[dict[int, float]] = [{} for _ in HOPS]
+
+    def on_hop(i: int):
+        def record(sample: zenoh.Sample) -> None:
+            arrived = time.perf_counter()
+            probe = int.from_bytes(sample.payload.to_bytes()[:8], "little", signed=True)
+            if probe >= 0:
+                with lock:
+                    seen_at[i].setdefault(probe, arrived)
+        return record
 
     def on_back(sample: zenoh.Sample) -> None:
         arrived = time.perf_counter()
@@ -60,8 +81,12 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
             start = sent_at.pop(probe, None)
             if start is not None and probe >= 0:
                 latencies.append((arrived - start) * 1e3)
+                seen_at[0][probe] = start
+                seen_at[-1][probe] = arrived
 
     session.declare_subscriber(hop_keys[-1], on_back)
+    for i in range(1, len(HOPS) - 1):
+        session.declare_subscriber(hop_keys[i], on_hop(i))
     publisher = session.declare_publisher(hop_keys[0])
     filler = bytes(max(sizes[0] - 8, 0))
     try:
@@ -79,7 +104,12 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
             time.sleep(max(0.0, next_at - time.perf_counter()))
         time.sleep(0.5)
         with lock:
-            return FloorResult(latencies_ms=list(latencies), sent=count)
+            stages = {
+                name: [(seen_at[i + 1][p] - seen_at[i][p]) * 1e3 for p in seen_at[-1]
+                       if p in seen_at[i] and p in seen_at[i + 1]]
+                for i, name in enumerate(STAGE_NAMES)
+            }
+            return FloorResult(latencies_ms=list(latencies), sent=count, stage_ms=stages)
     finally:
         session.close()
         for relay in relays:

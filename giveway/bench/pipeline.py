@@ -11,6 +11,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import msgpack
 import numpy as np
 
 from giveway.bench.scene import SyntheticScene
@@ -18,6 +19,12 @@ from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import encode
 from giveway.schemas.v1 import BehaviorState
 from giveway.sim.stack import Stack
+
+# The stages between the hops, named after the service that answers on the next one.
+STAGES = (("prediction", "perception/objects", "prediction/objects"),
+          ("decider", "prediction/objects", "decision/yield"),
+          ("fsm", "decision/yield", "behavior/state"))
+
 
 def start_stack(logdir: str) -> Stack:
     """A router and the three per-cycle services with their own defaults; the benchmark
@@ -38,6 +45,9 @@ class RunResult:
     sizes: dict[str, int]
     rss_samples: list[dict[str, float]] = field(default_factory=list)
     peak_rss: dict[str, float] = field(default_factory=dict)
+    # [ms] per stage: first sight of the ObjectList's answer on the stage's input hop to
+    # first sight on its output hop (the bench, ObjectList's publisher, stands for the first)
+    stage_ms: dict[str, list[float]] = field(default_factory=dict)
 
     @property
     def dropped(self) -> int:
@@ -45,6 +55,31 @@ class RunResult:
 
     def percentile(self, q: float) -> float:
         return float(np.percentile(self.latencies_ms, q)) if self.latencies_ms else float("nan")
+
+    def stage_percentiles(self) -> dict[str, dict[str, float]]:
+        return {s: {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99))}
+                for s, v in self.stage_ms.items() if v}
+
+
+def source_seq_of(data: bytes) -> int | None:
+    """The ``source_seq`` of an envelope's payload, read past everything else without
+    building it: the bench must not spend a stage's time decoding what it times."""
+    unpacker = msgpack.Unpacker(raw=False)
+    unpacker.feed(data)
+    try:
+        for _ in range(unpacker.read_map_header()):
+            if unpacker.unpack() != "payload":
+                unpacker.skip()
+                continue
+            for _ in range(unpacker.read_map_header()):
+                if unpacker.unpack() == "source_seq":
+                    value = unpacker.unpack()
+                    return value if isinstance(value, int) else None
+                unpacker.skip()
+            return None
+    except (msgpack.UnpackException, ValueError, TypeError):
+        return None
+    return None
 
 
 def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, warmup: float = 3.0) -> RunResult:
@@ -55,6 +90,7 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
                                             "perception/objects")}
     sent_at: dict[int, float] = {}  # ObjectList seq -> send time, measured objects only
     arrived_at: dict[int, float] = {}  # source_seq -> first BehaviorState answering it
+    seen_at: dict[str, dict[int, float]] = {p: {} for p in ("prediction/objects", "decision/yield")}
     sizes: dict[str, int] = {}
     lock = threading.Lock()
 
@@ -68,7 +104,14 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
         # Raw bytes only: decoding megabytes of predictions here would slow the very
         # process that times the answers.
         def record(sample) -> None:
-            sizes[path] = max(sizes.get(path, 0), len(sample.payload))
+            arrived = time.perf_counter()
+            data = sample.payload.to_bytes()
+            sizes[path] = max(sizes.get(path, 0), len(data))
+            if path in seen_at:
+                seq = source_seq_of(data)
+                if seq is not None:
+                    with lock:
+                        seen_at[path].setdefault(seq, arrived)
         return record
 
     node.subscribe("behavior/state", on_state, ordered=False)
@@ -102,6 +145,10 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
             sub.undeclare()
         with lock:
             latencies = [(arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in arrived_at]
-        return RunResult(latencies, len(sent_at), sizes, rss, stack.rss_mb("VmHWM"))
+            times = {"perception/objects": dict(sent_at), **{p: dict(v) for p, v in seen_at.items()},
+                     "behavior/state": dict(arrived_at)}
+        stages = {name: [(times[b][s] - times[a][s]) * 1e3 for s in sent_at if s in times[a] and s in times[b]]
+                  for name, a, b in STAGES}
+        return RunResult(latencies, len(sent_at), sizes, rss, stack.rss_mb("VmHWM"), stages)
     finally:
         node.close()

@@ -21,6 +21,10 @@ class Logger:
         self._min = _LEVELS.get(os.environ.get("GIVEWAY_LOG_LEVEL", "info").lower(), 20)
         self._lock = threading.Lock()
 
+    def enabled(self, level: str) -> bool:
+        """Whether ``level`` is logged: callers skip measuring what would not be written."""
+        return _LEVELS[level] >= self._min
+
     def debug(self, event: str, **fields: Any) -> None:
         self._emit("debug", event, fields)
 

@@ -6,6 +6,7 @@ so a service's handlers never race each other. A handler that raises does not
 kill the node: the failure is counted and reported on Diagnostics.
 """
 
+import gc
 import itertools
 import signal
 import threading
@@ -31,6 +32,10 @@ Handler = Callable[[Any, Envelope], None]
 LATCH_HEARTBEAT_S = 0.5
 LATCH_REPUBLISH_S = 2.0
 LIVELINESS_POLL_S = 1.0
+# Allocations between two young garbage collections (CPython: 700). A 100-agent cycle
+# allocates tens of thousands of objects that live until it ends; collecting every 700
+# walks and promotes them again and again (10-15 % of a cycle's non-compute time).
+GC_YOUNG_THRESHOLD = 20_000
 
 
 def _initial_seq() -> int:
@@ -82,12 +87,23 @@ class Publisher:
         if self.stream.latched:
             self._last = (message, stamp)
         seq = next(self._seq)
-        self._pub.put(encode(message, seq=seq, source=self._node.service, stamp=stamp))
+        timed = self._node.log.enabled("debug")
+        t0 = time.perf_counter() if timed else 0.0
+        data = encode(message, seq=seq, source=self._node.service, stamp=stamp)
+        t1 = time.perf_counter() if timed else 0.0
+        self._pub.put(data)
         self._node.diagnostics.count(f"published/{self._name}")
+        if timed:
+            self._node.log.debug("published", stream=self._name, bytes=len(data),
+                                 encode_ms=(t1 - t0) * 1e3, put_ms=(time.perf_counter() - t1) * 1e3)
         return seq
 
     def undeclare(self) -> None:
         self._pub.undeclare()
+
+
+# A decoded sample with the perf_counter times it was received and decoded at.
+Arrival = tuple[Envelope, float, float]
 
 
 class _Mailbox:
@@ -95,17 +111,17 @@ class _Mailbox:
 
     def __init__(self, on_skip: Callable[[], None]) -> None:
         self._cond = threading.Condition()
-        self._item: Envelope | None = None
+        self._item: Arrival | None = None
         self._on_skip = on_skip
 
-    def put(self, item: Envelope) -> None:
+    def put(self, item: Arrival) -> None:
         with self._cond:
             if self._item is not None:
                 self._on_skip()
             self._item = item
             self._cond.notify()
 
-    def take(self, timeout: float) -> Envelope | None:
+    def take(self, timeout: float) -> Arrival | None:
         with self._cond:
             if self._item is None:
                 self._cond.wait(timeout)
@@ -183,26 +199,38 @@ class Node:
         last_seq: dict[str, int] = {}
         name = _counter_name(stream)
 
-        def handle(env: Envelope) -> None:
+        def handle(arrival: Arrival) -> None:
+            env, received, decoded = arrival
             with self.lock:
                 if self._stop.is_set():  # close() may have undeclared the publishers meanwhile
                     return
+                timed = self.log.enabled("debug")
+                started, cpu = time.perf_counter(), time.thread_time() if timed else 0.0
                 try:
                     handler(env.message, env)
                 except Exception as exc:  # a bug in one handler must not take the node down
                     self.reject(name, f"handler failed: {type(exc).__name__}: {exc}")
                     self.log.error("handler_failed", stream=name, trace=traceback.format_exc(limit=5))
+                if timed:
+                    # where a sample's time in this node goes: decoding and validating it,
+                    # waiting for the worker and the node lock, the handler (publishing
+                    # included); the handler's CPU time shows how much of it was waiting for a core
+                    self.log.debug("handled", stream=name, seq=env.seq, decode_ms=(decoded - received) * 1e3,
+                                   wait_ms=(started - decoded) * 1e3,
+                                   handler_ms=(time.perf_counter() - started) * 1e3,
+                                   handler_cpu_ms=(time.thread_time() - cpu) * 1e3)
 
         if latest_only:
             mailbox = _Mailbox(lambda: self.diagnostics.count(f"skipped/{name}"))
             self._start_worker(f"{self.service}-{name}", mailbox, handle)
-            deliver: Callable[[Envelope], None] = mailbox.put
+            deliver: Callable[[Arrival], None] = mailbox.put
         else:
             deliver = handle
 
         def on_sample(sample: zenoh.Sample) -> None:
             # Every sample is decoded and checked here, so each invalid one is
             # rejected with its reason even when a newer one supersedes it.
+            received = time.perf_counter()
             if self._stop.is_set():
                 return
             self.diagnostics.count(f"received/{name}")
@@ -221,7 +249,7 @@ class Node:
             if problem is not None:
                 self.reject(name, problem)
                 return
-            deliver(env)
+            deliver((env, received, time.perf_counter()))
 
         if stream.latched:
             sub = zext.declare_advanced_subscriber(
@@ -235,12 +263,12 @@ class Node:
             sub = self.session.declare_subscriber(key, on_sample)
         self._entities.append(sub)
 
-    def _start_worker(self, name: str, mailbox: "_Mailbox", handle: Callable[[Envelope], None]) -> None:
+    def _start_worker(self, name: str, mailbox: "_Mailbox", handle: Callable[[Arrival], None]) -> None:
         def loop() -> None:
             while not self._stop.is_set():
-                env = mailbox.take(timeout=0.2)
-                if env is not None:
-                    handle(env)
+                arrival = mailbox.take(timeout=0.2)
+                if arrival is not None:
+                    handle(arrival)
 
         thread = threading.Thread(target=loop, name=name, daemon=True)
         thread.start()
@@ -338,6 +366,17 @@ class Node:
         self._entities.append(sub)
         self.every(LIVELINESS_POLL_S, poll)
 
+    def settle(self) -> None:
+        """Exempt everything alive now from the cyclic garbage collector's later passes:
+        call once long-lived state (modules, a map, a route) is in place. Each full pass
+        otherwise walks all of it again, a 20-40 ms pause inside some cycle's answer every
+        few cycles (the e2e p99). Collects first, so no garbage is exempted; what is exempted
+        is still freed by reference counting when dropped. Also spaces young collections
+        out (GC_YOUNG_THRESHOLD)."""
+        gc.collect()
+        gc.freeze()
+        gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
+
     @property
     def stopping(self) -> bool:
         return self._stop.is_set()
@@ -351,6 +390,8 @@ class Node:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, lambda *_: self._stop.set())
         self.log.info("running", vehicle=self.runtime.vehicle, zid=str(self.session.info.zid()))
+        with self.lock:
+            self.settle()
         try:
             while not self._stop.wait(0.2):
                 pass

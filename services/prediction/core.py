@@ -23,8 +23,10 @@ table (``PathTables``), and the result tuples are built by ``map`` over zipped c
 
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cache, cached_property
 from itertools import chain, repeat
 from operator import attrgetter
+from statistics import NormalDist
 from typing import NamedTuple
 
 import numpy as np
@@ -85,14 +87,33 @@ class CycleResult:
 
 @dataclass
 class Draws:
-    """Every random number one cycle uses, drawn in one fixed order (shared with the reference)."""
+    """The random numbers of one cycle's filter, drawn in one fixed order (shared with the
+    reference). Only the tracks whose hypotheses changed draw more, after these: a row of
+    uniforms each, for the compatible hypothesis each particle moves to.
 
-    remap: Array  # (L, P) uniform: which compatible hypothesis a particle moves to
+    The normals come from the 2^16-level quantile table of the standard normal indexed by
+    16 random bits each: a fifth of the cost of exact draws (numpy's ziggurat, ~10 ns a
+    number here), and as good as normal for process noise (steps of < 1e-4 sigma near 0,
+    tails cut at 4.3 sigma, beyond which a normal falls once in 65,536 draws)."""
+
     rejuvenate: Array  # (L, P) uniform: is the particle re-drawn
     hyp: Array  # (L, P) uniform: hypothesis of a re-drawn or new particle
     speed: Array  # (L, P) standard normal
     accel: Array  # (L, P) standard normal
     resample: Array  # (L,) uniform offsets of systematic resampling
+
+
+_NORMAL_BITS = 16
+
+
+@cache
+def normal_quantiles() -> Array:
+    """The standard normal's quantiles at the midpoints of 2^16 equal steps of probability."""
+    levels = 1 << _NORMAL_BITS
+    inv_cdf = NormalDist().inv_cdf
+    table = np.array([inv_cdf((k + 0.5) / levels) for k in range(levels)])
+    table.flags.writeable = False  # one table for every predictor of the process
+    return table
 
 
 @dataclass
@@ -126,7 +147,8 @@ class PathBatch:
     holds the path of every hypothesis the predictor has met. ``s0`` starts as the
     association's and is replaced by the pose fit's."""
 
-    hyps: list[Hypothesis]
+    sets: "HypothesisSets"
+    variants: list[int]  # each lane agent's variant, in order
     paths: "PathTables"
     first: NDArray[np.int64]  # (M,) first row of each mode
     count: NDArray[np.int64]  # (M,) rows of each mode
@@ -135,6 +157,13 @@ class PathBatch:
     s0: Array  # (M,) [m] agent's position along the path
     base: Array  # (M,) [m] offsets that lay the paths side by side on one axis, 1 m apart
     row: NDArray[np.int64] | None = None  # (M,) the pose fit's segment (its first row)
+    cell: NDArray[np.int64] | None = None  # (M,) each mode's cell in the filter's (L, H) tables
+    pos: NDArray[np.int64] | None = None  # (M,) each mode's place in HypothesisSets' columns
+
+    @cached_property
+    def hyps(self) -> list[Hypothesis]:
+        """Each mode's Hypothesis (the reference walks their own tables; the core needs none)."""
+        return list(chain.from_iterable(map(self.sets.hyps.__getitem__, self.variants)))
 
 
 class PathTables:
@@ -196,7 +225,6 @@ class PathTables:
         n = len(table)
         self.columns = np.ascontiguousarray(table.T)  # each contiguous: cheap gathers
         self.gs = table[:, 0] + np.repeat(self.base, self.count)  # [m] on the common axis
-        self.index = np.arange(n, dtype=float)
         # Tables whose rows are fetched together, one gather per row instead of one per
         # column. The segment to the next row (the gap rows between paths are never used:
         # queries stay on their own path): x, y of its start, its x/y extent and squared
@@ -207,15 +235,27 @@ class PathTables:
         len2 = np.maximum(dx * dx + dy * dy, 1e-12)
         self.segments = np.column_stack((self.columns[1], self.columns[2], dx, dy, len2))
         self.ds, self.yaw = ds, np.arctan2(dy, dx)
-        # For interpolating x, y and yaw: the axis position, the values and np.interp's
-        # slopes over the common axis (0 after the last row, a path's end).
-        slope = np.zeros((3, n))
-        slope[:, :-1] = np.diff(self.columns[1:4], axis=1) / np.diff(self.gs)
-        self.knots = np.column_stack((self.gs, table[:, 1:4], slope.T))
+        # Each path's yaws shifted by whole turns to start at or above -pi: then the yaw of any
+        # point on a path that stays below pi needs no wrapping (``wraps`` marks the rows of the
+        # others, that turn through pi or start at pi, as a path heading west does).
+        yaw = table[:, 3].copy()
+        if n:
+            turns = np.ceil((-np.pi - np.minimum.reduceat(yaw, self.first)) / (2.0 * np.pi))
+            yaw += np.repeat(2.0 * np.pi * turns, self.count)
+            self.wraps = np.repeat(np.maximum.reduceat(yaw, self.first) >= np.pi, self.count)
+        else:
+            self.wraps = np.zeros(0, bool)
+        # What trajectories interpolate over the common axis: x + iy (one np.interp for both)
+        # and the shifted yaws.
+        self.xy = table[:, 1] + 1j * table[:, 2]
+        self.knots_yaw = yaw
 
-    def batch(self, hyps: list[Hypothesis], rows: NDArray[np.int64], s0: Array) -> PathBatch:
+    def batch(
+        self, sets: "HypothesisSets", variants: list[int], rows: NDArray[np.int64], s0: Array
+    ) -> PathBatch:
         return PathBatch(
-            hyps,
+            sets,
+            variants,
             self,
             self.first[rows],
             self.count[rows],
@@ -254,28 +294,6 @@ def remap_table(
     return table, count
 
 
-def remap_particles(
-    maps: Sequence[tuple[NDArray[np.int64], NDArray[np.int64]]],
-    n_new: NDArray[np.int64],
-    hyp: NDArray[np.int64],
-    u: Array,
-) -> NDArray[np.int64]:
-    """Move the particles of several tracks (rows of ``hyp``) to a new hypothesis compatible
-    with their old one (uniformly among several, e.g. when a split enters the horizon);
-    particles with none go anywhere. ``maps``: each row's remap_table, padded here into one
-    array so that all rows move in one go."""
-    rows = np.arange(len(maps))[:, None]
-    table = np.zeros((len(maps), max(t.shape[0] for t, _ in maps), max(t.shape[1] for t, _ in maps)), np.int64)
-    count = np.zeros(table.shape[:2], np.int64)
-    for i, (t, c) in enumerate(maps):
-        table[i, : t.shape[0], : t.shape[1]] = t
-        count[i, : len(c)] = c
-    c = count[rows, hyp]
-    pick = np.minimum((u * np.maximum(c, 1)).astype(np.int64), np.maximum(c - 1, 0))
-    anywhere = np.minimum((u * n_new[:, None]).astype(np.int64), n_new[:, None] - 1)
-    return np.where(c > 0, table[rows, hyp, pick], anywhere)
-
-
 _REMAP_CACHE_LIMIT = 20_000
 
 
@@ -288,6 +306,11 @@ class _Column:
         self.n = 0
 
     def extend(self, values) -> None:
+        if self.data.dtype == object:  # one value a cell, a tuple too
+            cells = np.empty(len(values), object)
+            for k, value in enumerate(values):
+                cells[k] = value
+            values = cells
         values = np.asarray(values, self.data.dtype)
         end = self.n + len(values)
         if end > len(self.data):
@@ -296,6 +319,55 @@ class _Column:
             self.data = bigger
         self.data[self.n : end] = values
         self.n = end
+
+
+class _Remaps:
+    """Every remap_table met, flattened into one column: per (old, new) keyset pair, how many new
+    hypotheses each old one is compatible with, then the padded table row after row. The
+    particles of all tracks whose keyset changed then move with one gather, whatever their
+    pairs, instead of a padded table assembled per cycle."""
+
+    def __init__(self, keysets: list[tuple[HypKey, ...]]) -> None:
+        self.keysets = keysets  # HypothesisSets.keysets, which grows
+        self.flat = _Column(np.int64)
+        self.at: dict[tuple[int, int], tuple[int, int, int]] = {}  # counts' and table's offsets, width
+
+    def bound(self) -> None:
+        """Forget every pair once there are very many (call before a cycle's locate calls)."""
+        if len(self.at) > _REMAP_CACHE_LIMIT:
+            self.at.clear()
+            self.flat = _Column(np.int64)
+
+    def locate(self, old: int, new: int) -> tuple[int, int, int]:
+        where = self.at.get((old, new))
+        if where is None:
+            table, count = remap_table(self.keysets[old], self.keysets[new])
+            n = self.flat.n
+            where = self.at[(old, new)] = (n, n + len(count), table.shape[1])
+            self.flat.extend(count)
+            self.flat.extend(table.ravel())
+        return where
+
+    def move(
+        self,
+        where: list[tuple[int, int, int]],
+        n_new: NDArray[np.int64],
+        hyp: NDArray[np.int64],
+        u: Array,
+    ) -> NDArray[np.int64]:
+        """Move the particles of several tracks (rows of ``hyp``, their pairs located in
+        ``where``) to a new hypothesis compatible with their old one (uniformly among several,
+        e.g. when a split enters the horizon); particles with none go anywhere."""
+        counts, tables, width = np.array(where, np.int64).T[:, :, None]
+        flat = self.flat.data
+        c = flat.take(counts + hyp)
+        pick = np.minimum((u * np.maximum(c, 1)).astype(np.int64), np.maximum(c - 1, 0))
+        moved = flat.take(tables + hyp * width + pick)
+        none = c == 0
+        if none.any():
+            anywhere = np.minimum((u * n_new[:, None]).astype(np.int64), n_new[:, None] - 1)
+            moved = np.where(none, anywhere, moved)
+        return moved
 
 
 class _Combination(NamedTuple):
@@ -323,14 +395,14 @@ class HypothesisSets:
         self._variant_ids: dict[tuple[int, bytes], int] = {}
         self._keyset_ids: dict[tuple[HypKey, ...], int] = {}
         self.keysets: list[tuple[HypKey, ...]] = []
-        # Per variant: its hypotheses, their kinds and lane ids, the agent's candidate lane ids.
+        # Per variant: its hypotheses, the agent's candidate lane ids.
         self.hyps: list[tuple[Hypothesis, ...]] = []
-        self.kinds: list[tuple[str, ...]] = []
-        self.mode_lanes: list[tuple[tuple[str, ...], ...]] = []
         self.agent_lanes: list[tuple[str, ...]] = []
         self.start, self.count, self.keyset = _Column(np.int64), _Column(np.int64), _Column(np.int64)
-        # Per mode of every variant: row in the path tables, candidate it starts on.
+        # Per mode of every variant: row in the path tables, candidate it starts on, kind and
+        # lane ids (objects, gathered for the results like the rest).
         self.rows, self.cand = _Column(np.int64), _Column(np.int64)
+        self.kind, self.lane_ids = _Column(object), _Column(object)
         self.empty = self._add_variant([], np.zeros(0, np.int64), ())
 
     def combination(self, lanes: tuple[int, ...], buckets: tuple[int, ...]) -> int:
@@ -395,14 +467,14 @@ class HypothesisSets:
             keyset = self._keyset_ids[keys] = len(self.keysets)
             self.keysets.append(keys)
         self.hyps.append(tuple(hyps))
-        self.kinds.append(tuple(h.kind for h in hyps))
-        self.mode_lanes.append(tuple(h.lane_ids for h in hyps))
         self.agent_lanes.append(lanes)
         self.start.extend([self.rows.n])
         self.count.extend([len(hyps)])
         self.keyset.extend([keyset])
         self.rows.extend(self.paths.rows(hyps))
         self.cand.extend(cand)
+        self.kind.extend([h.kind for h in hyps])
+        self.lane_ids.extend([h.lane_ids for h in hyps])
         return len(self.hyps) - 1
 
 
@@ -558,6 +630,7 @@ class Predictor:
     def __init__(self, params: PredictionParams, graph: LaneGraph | None = None) -> None:
         self.params = params
         self.rng = np.random.default_rng(params.seed)
+        self._normal = normal_quantiles()
         self.t = np.arange(params.points) * params.time_step
         self.set_map(graph)
 
@@ -565,9 +638,9 @@ class Predictor:
         """New lanes invalidate every hypothesis; tracks restart their filters."""
         self.graph = graph
         self._tracks = _Tracks(self.params.particles, self.params.max_candidate_lanes)
-        self._remaps: dict[tuple[int, int], tuple[NDArray[np.int64], NDArray[np.int64]]] = {}
         self._paths = PathTables(self.params.comfort_decel)
         self.sets = HypothesisSets(graph, self.params, self._paths)
+        self._remaps = _Remaps(self.sets.keysets)
 
     @property
     def tracks(self) -> TrackView:
@@ -593,8 +666,9 @@ class Predictor:
         L, P = len(at), p.particles
         # Generator fills arrays in order, so one call per distribution draws the same numbers
         # as one call per field.
-        u, z = self.rng.random((3, L, P)), self.rng.standard_normal((2, L, P))
-        draws = Draws(u[0], u[1], u[2], z[0], z[1], self.rng.random(L))
+        u = self.rng.random((2, L, P))
+        z = self._normal.take(self.rng.integers(0, 1 << _NORMAL_BITS, (2, L, P), dtype=np.uint16))
+        draws = Draws(u[0], u[1], z[0], z[1], self.rng.random(L))
 
         results: list[AgentPrediction | None] = [None] * len(ids)
         bad: list[int] = []  # agents whose prediction overflowed
@@ -603,7 +677,7 @@ class Predictor:
             var, sl = vid[at], slots[at]
             fin, batch = self._filter_input(at, var, sl, assoc_s, first, x, y, yaw, v, a_obs, seen, dt, draws)
             out = self.filter(fin, draws)
-            bad += self._lane_predictions(results, at, var, fin, out, batch, ids, valid)
+            bad += self._lane_predictions(results, at, fin, out, batch, ids, valid)
             keysets[at] = self.sets.keyset.data[var]
             tracks.hyp[sl], tracks.pv[sl], tracks.pa[sl] = out.hyp, out.pv, out.pa
         if L < len(ids):
@@ -623,7 +697,6 @@ class Predictor:
         self,
         results: list[AgentPrediction | None],
         at: NDArray[np.int64],
-        var: NDArray[np.int64],
         fin: FilterInput,
         out: FilterOutput,
         batch: PathBatch,
@@ -631,15 +704,19 @@ class Predictor:
         valid: list[int],
     ) -> list[int]:
         """Trajectories of the lane agents ``at`` into ``results``; the agents that overflowed."""
-        valid_mode = np.arange(out.probs.shape[1])[None, :] < fin.n_hyp[:, None]
         # A mode no particle holds moves at the agent's observed speed.
-        v_mode = np.where(out.probs > 0.0, out.v_mode, fin.v_obs[:, None])[valid_mode]
+        probs = out.probs.take(batch.cell)
+        v_obs = fin.v_obs.take(batch.cell // out.probs.shape[1])
+        v_mode = np.where(probs > 0.0, out.v_mode.take(batch.cell), v_obs)
         traj = self.trajectories(batch, v_mode)
         bad = []
-        if not np.isfinite(traj.sum()):  # one sum is cheaper than a mask of every value
+        # The paths' points are finite, and so is every product in trajectories for a speed
+        # under 1e100 m/s from a finite s0: only otherwise can a point overflow.
+        plain = (np.abs(v_mode) < 1e100).all() and np.isfinite(batch.s0).all()
+        if not plain and not np.isfinite(traj.sum()):  # one sum is cheaper than a mask of all
             ok = np.isfinite(traj).all(axis=(1, 2))
             bad = at[np.unique(np.repeat(np.arange(len(at)), fin.n_hyp)[~ok])].tolist()
-        agents = self._lane_results(at, var, fin.n_hyp, out.probs[valid_mode], traj, ids, valid)
+        agents = self._lane_results(at, batch.variants, batch.pos, fin.n_hyp, probs, traj, ids, valid)
         if len(at) == len(results):
             results[:] = agents
         else:
@@ -673,28 +750,27 @@ class Predictor:
     def _lane_results(
         self,
         at: NDArray[np.int64],
-        vid: NDArray[np.int64],
+        vids: list[int],
+        pos: NDArray[np.int64],
         n_hyp: NDArray[np.int64],
         probs: Array,
         traj: Array,
         ids: list[int],
         valid: list[int],
     ) -> list[AgentPrediction]:
-        """The lane-following agents' predictions, modes in their variant's order."""
+        """The lane-following agents' predictions, modes in their variant's order; ``pos``:
+        each mode's place in the variants' columns."""
         sets = self.sets
-        vids, rows = vid.tolist(), at.tolist()
-        kinds = chain.from_iterable(map(sets.kinds.__getitem__, vids))
-        lanes = chain.from_iterable(map(sets.mode_lanes.__getitem__, vids))
+        kinds, lanes = sets.kind.data.take(pos).tolist(), sets.lane_ids.data.take(pos).tolist()
         modes = tuple(_tuples(ModePrediction, zip(kinds, probs.tolist(), lanes, list(traj), strict=True)))
         ends = n_hyp.cumsum()
         per_agent = map(modes.__getitem__, map(slice, (ends - n_hyp).tolist(), ends.tolist()))
-        agents = zip(
-            map(ids.__getitem__, rows),
-            map(valid.__getitem__, rows),
-            map(sets.agent_lanes.__getitem__, vids),
-            per_agent,
-            strict=True,
-        )
+        if len(at) == len(ids):  # every agent on a lane, the usual case: no reordering
+            agent_ids, indices = ids, valid
+        else:
+            rows = at.tolist()
+            agent_ids, indices = map(ids.__getitem__, rows), map(valid.__getitem__, rows)
+        agents = zip(agent_ids, indices, map(sets.agent_lanes.__getitem__, vids), per_agent, strict=True)
         return list(_tuples(AgentPrediction, agents))
 
     def _hypotheses(
@@ -734,7 +810,7 @@ class Predictor:
         signature = signature.reshape(n, 2 * C)
         tracks = self._tracks
         combo = tracks.combo[slots]
-        changed = ((combo < 0) | (signature != tracks.signature[slots]).any(axis=1)).nonzero()[0]
+        changed = ((combo < 0) | (signature != tracks.signature.take(slots, axis=0)).any(axis=1)).nonzero()[0]
         if len(changed):
             lanes, buckets, bounds = assoc.lane.tolist(), bucket.tolist(), first.tolist()
             combo[changed] = [
@@ -760,27 +836,21 @@ class Predictor:
         them, moved to this cycle's hypotheses; new filters spread uniformly over them."""
         tracks = self._tracks
         old = tracks.keyset[slots]
-        hyp, pv, pa = tracks.hyp[slots], tracks.pv[slots], tracks.pa[slots]
+        hyp, pv, pa = tracks.hyp.take(slots, axis=0), tracks.pv.take(slots, axis=0), tracks.pa.take(slots, axis=0)
         fresh = (old < 0) | ~seen
         moved = (~fresh & (old != keyset)).nonzero()[0]
         if len(moved):
-            maps = list(map(self._remap, old[moved].tolist(), keyset[moved].tolist()))
-            hyp[moved] = remap_particles(maps, n_hyp[moved], hyp[moved], draws.remap[moved])
+            remaps = self._remaps
+            remaps.bound()
+            where = list(map(remaps.locate, old[moved].tolist(), keyset[moved].tolist()))
+            u = self.rng.random((len(moved), hyp.shape[1]))
+            hyp[moved] = remaps.move(where, n_hyp[moved], hyp[moved], u)
         if fresh.any():
             uniform = np.minimum((draws.hyp * n_hyp[:, None]).astype(np.int64), n_hyp[:, None] - 1)
             hyp = np.where(fresh[:, None], uniform, hyp)
             pv = np.where(fresh[:, None], v_obs[:, None], pv)
             pa = np.where(fresh[:, None], 0.0, pa)
         return hyp, pv, pa
-
-    def _remap(self, old: int, new: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        mapping = self._remaps.get((old, new))
-        if mapping is None:
-            if len(self._remaps) > _REMAP_CACHE_LIMIT:
-                self._remaps.clear()
-            keysets = self.sets.keysets
-            mapping = self._remaps[(old, new)] = remap_table(keysets[old], keysets[new])
-        return mapping
 
     def _filter_input(
         self,
@@ -812,12 +882,11 @@ class Predictor:
         agents = at.repeat(n_hyp)
         v_rows = v[at]
         hyp, pv, pa = self._particles(slots, sets.keyset.data[vid], n_hyp, v_rows, seen[at], draws)
-        # Each mode's Hypothesis: the reference's trajectories walk its own table.
-        hyps = list(chain.from_iterable(map(sets.hyps.__getitem__, vid.tolist())))
         batch = self._paths.batch(
-            hyps, sets.rows.data[pos], assoc_s[sets.cand.data[pos] + first[agents]]
+            sets, vid.tolist(), sets.rows.data[pos], assoc_s[sets.cand.data[pos] + first[agents]]
         )
         batch.s0, dist, dyaw, batch.row = self.fit_pose(batch, x[agents], y[agents], yaw[agents])
+        batch.cell, batch.pos = cell, pos
         lik = np.zeros(L * H)
         lik[cell] = np.exp(-0.5 * (dist / p.sigma_pose) ** 2 - 0.5 * (dyaw / p.sigma_heading) ** 2)
         # Drivers keep their speed unless a curve, a lower limit or a line ahead makes them slow.
@@ -874,11 +943,20 @@ class Predictor:
         pair[:, 0], pair[:, 1] = f.v_exp.ravel(), f.lik.ravel()
         v_exp, lik = pair.take(flat, axis=0).T
         a, v = self._move(f, d, v_exp.reshape(L, P))
-        w = self._weights(f, a, v, lik.reshape(L, P))
+        w = self._likelihoods(f, a, v, lik.reshape(L, P))
+        # Normalising is left to the few per-row results: the cumulative sums resampling needs
+        # end in each row's total, weighted mean speeds need no normalising at all.
+        cum = w.cumsum(axis=1)
+        total = cum[:, -1].copy()
+        lost = ~(total > 0.0)
+        if lost.any():  # no particle fits the observation: all of them equally likely
+            w[lost], total[lost] = 1.0, P
+            cum[lost] = np.arange(1.0, P + 1.0)
         probs = np.bincount(flat, w.ravel(), L * H).reshape(L, H)
         vsum = np.bincount(flat, (w * v).ravel(), L * H).reshape(L, H)
-        v_mode = np.where(probs > 0.0, vsum / np.where(probs > 0.0, probs, 1.0), 0.0)
-        idx = systematic_resample(w, d.resample)
+        v_mode = np.divide(vsum, probs, out=np.zeros((L, H)), where=probs > 0.0)
+        probs /= total[:, None]
+        idx = systematic_resample(cum, total, d.resample)
         return FilterOutput(
             probs,
             v_mode,
@@ -901,8 +979,8 @@ class Predictor:
         np.maximum(v, 0.0, out=v)
         return a, v
 
-    def _weights(self, f: FilterInput, a: Array, v: Array, lik: Array) -> Array:
-        """Normalised weights: pose x heading consistency times the speed and acceleration
+    def _likelihoods(self, f: FilterInput, a: Array, v: Array, lik: Array) -> Array:
+        """Unnormalised weights: pose x heading consistency times the speed and acceleration
         ones, the product as one exp of the summed exponents."""
         p = self.params
         expo = _scaled_square(v - f.v_obs[:, None], p.sigma_speed)
@@ -913,11 +991,7 @@ class Predictor:
         expo *= -0.5
         w = np.exp(expo, out=expo)
         w *= lik
-        total = w.sum(axis=1, keepdims=True)
-        if (total > 0.0).all():
-            w /= total
-            return w
-        return np.where(total > 0.0, w / np.where(total > 0.0, total, 1.0), 1.0 / w.shape[1])
+        return w
 
     def trajectories(self, batch: PathBatch, v: Array) -> Array:
         """(modes, points, 5) timed trajectories along each mode's path, all modes at once."""
@@ -928,8 +1002,9 @@ class Predictor:
         out[..., 0] = t
         vel = out[..., 4]
         vel[...] = v0[:, None]
-        s = v0[:, None] * t[None, :]
-        s += batch.s0[:, None]
+        s = np.multiply.outer(v0, t)
+        s += batch.s0[:, None]  # >= 0 throughout: s0 lies on the path and s never decreases
+        far = s[:, -1].copy()
         # Most modes keep their speed; only stop modes may need the stopping profile.
         dist = batch.stop_s - batch.s0
         stops = np.isfinite(dist).nonzero()[0]
@@ -945,24 +1020,27 @@ class Predictor:
                 0.0,
                 np.maximum(v0b[:, None] - db[:, None] * t[None, :], 0.0),
             )
-        end = batch.length[:, None]
-        vel[s >= end] = 0.0  # a dead end: the mode waits there
-        _clip(s, 0.0, end, out=s)
+            far[brake] = s[brake].max(axis=1)
+        # Only the few modes that reach their path's end within the horizon are clamped there.
+        dead_end = (far >= batch.length).nonzero()[0]
+        if len(dead_end):
+            s_end, end = s[dead_end], batch.length[dead_end, None]
+            vel[dead_end] = np.where(s_end >= end, 0.0, vel[dead_end])  # the mode waits there
+            s[dead_end] = np.minimum(s_end, end)
         # Paths side by side on one axis so that one search serves them all; s stays within
         # [0, length], so the query stays on the mode's own path.
         s += batch.base[:, None]
         q = s.ravel()
-        # One interpolation of the row numbers finds every query's segment (np.interp's search
-        # is fast on queries sorted within each mode, unlike searchsorted's); x, y and yaw then
-        # follow np.interp's own formula.
+        # np.interp's search is fast on queries sorted within each mode (unlike searchsorted's);
+        # x and y as one complex interpolation, yaw as another.
         paths = batch.paths
-        knots = paths.knots.take(np.interp(q, paths.gs, paths.index).astype(np.int64), axis=0)
-        dq = q - knots[:, 0]
         rows = out.reshape(-1, 5)
-        for c in (1, 2, 3):
-            value = knots[:, 3 + c] * dq
-            value += knots[:, c]
-            rows[:, c] = value if c < 3 else _wrap_path_angle(value)
+        xy = np.interp(q, paths.gs, paths.xy)
+        rows[:, 1], rows[:, 2] = xy.real, xy.imag
+        rows[:, 3] = np.interp(q, paths.gs, paths.knots_yaw)
+        wrap = paths.wraps.take(batch.first).nonzero()[0]
+        if len(wrap):
+            out[wrap, :, 3] = _wrap_path_angle(out[wrap, :, 3])
         return out
 
 
@@ -1029,26 +1107,28 @@ def fit_pose(
     return s, np.sqrt(d2[best]), dyaw, k
 
 
-def systematic_resample(weights: Array, offsets: Array) -> NDArray[np.int64]:
-    """Row-wise systematic resampling of ``(L, P)`` normalised weights, offsets ``(L,)`` in
-    [0, 1): the chosen particles as indices into ``weights.ravel()``, row after row.
+def systematic_resample(cumulative: Array, total: Array, offsets: Array) -> NDArray[np.int64]:
+    """Row-wise systematic resampling of ``(L, P)`` weights given by their cumulative sums along
+    each row, whose totals are ``total`` (> 0), with offsets ``(L,)`` in [0, 1): the chosen
+    particles as indices into the weights' ravel(), row after row. ``cumulative`` is used up.
 
-    Index i of row r is the first j with ``(offsets[r] + i) / P < cumsum(weights[r])[j]``, as
-    in filterpy's loop; computed by counting how many positions fall below each cumulative
+    Index i of row r is the first j with ``(offsets[r] + i) / P < cumulative[r, j] / total[r]``,
+    as in filterpy's loop; computed by counting how many positions fall below each cumulative
     weight (the same up to a rounding tie at the last bit).
     """
-    L, P = weights.shape
-    below = weights.cumsum(axis=1)
-    below *= P
+    L, P = cumulative.shape
+    below = cumulative
+    below *= (P / total)[:, None]
     below -= offsets[:, None]
     np.ceil(below, out=below)  # >= 0 already: the offsets are under 1
     np.minimum(below, P, out=below)
-    below[:, -1] = P  # every position is below the total, even if it rounds under 1
-    below = below.astype(np.int64)
-    counts = np.empty_like(below)  # positions per weight
-    counts[:, 0] = below[:, 0]
-    np.subtract(below[:, 1:], below[:, :-1], out=counts[:, 1:])
-    return np.arange(L * P).repeat(counts.ravel())
+    below[:, -1] = P  # every position is below the total, even if it rounds under it
+    below = below.astype(np.int64).ravel()  # positions below each cumulative weight ...
+    counts = np.empty_like(below)  # ... and per weight: differences along the flat rows,
+    counts[0] = below[0]
+    np.subtract(below[1:], below[:-1], out=counts[1:])
+    counts[::P] = below[::P]  # except at each row's first weight
+    return np.arange(L * P).repeat(counts)
 
 
 def constant_turn_rate(x: Array, y: Array, yaw: Array, v: Array, omega: Array, t: Array) -> Array:

@@ -52,6 +52,7 @@ class PredictionNode:
             )
             stops = None
         self.predictor.set_map(build_graph(lanes, stops, self.params))
+        self.node.settle()  # the map and its graph live until the next map
         self.node.diagnostics.count("map_loaded")
         self._set_stale("map/lanes", False)
         self.node.log.info(

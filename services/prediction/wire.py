@@ -1,33 +1,139 @@
 """Core results to wire messages (kept apart from node.py so unit tests can validate them).
 
 ``to_message`` builds PredictedObjects v2, the pipeline's stream: each mode's (n, 5)
-trajectory array goes into the message as it is (one copy, no per-point Python), and the
-message checks all points of all modes in one numpy pass. ``to_v1_message`` builds the
-v1 form (5-tuples) for the consumers not yet on v2 (``publish_v1``).
+trajectory array goes into the message as it is (one copy, no per-point Python), and all
+points of all modes are checked in one numpy pass. ``to_v1_message`` builds the v1 form
+(5-tuples) for the consumers not yet on v2 (``publish_v1``).
 """
 
+import math
 from collections.abc import Sequence
-from typing import get_args
+from typing import Any, get_args
 
 import numpy as np
+from pydantic import BaseModel
 
 from giveway.schemas import v1, v2
 from giveway.schemas.v1 import TrackedObject
-from giveway.schemas.v1.common import MAX_TRAJECTORY_POINTS
+from giveway.schemas.v1.common import MAX_AGENTS, MAX_MODES, MAX_TRAJECTORY_POINTS
 from giveway.services.prediction.core import CycleResult
 
 _KINDS = frozenset(get_args(v1.ModeKind))
+_V2_KINDS = frozenset(get_args(v2.ModeKind))
+_F8 = np.dtype("<f8")
 
 
 def _probability(p: float) -> float:
     return min(max(float(p), 0.0), 1.0)
 
 
+def _built(model: type[BaseModel], fields: dict[str, Any]) -> Any:
+    # What model_construct does, without its per-field bookkeeping: every field is given,
+    # and its value was checked by the caller as the model's validators would check it.
+    obj = model.__new__(model)
+    object.__setattr__(obj, "__dict__", fields)
+    object.__setattr__(obj, "__pydantic_fields_set__", set(fields))
+    object.__setattr__(obj, "__pydantic_extra__", None)
+    object.__setattr__(obj, "__pydantic_private__", None)
+    return obj
+
+
+def _identifiers(ids: Sequence[Any]) -> bool:
+    for i in ids:
+        if type(i) is not str or not 0 < len(i) <= 128:
+            return False
+    return True
+
+
 def to_message(
     result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
 ) -> v2.PredictedObjects:
     """PredictedObjects v2 answering the ObjectList ``objects`` (its stamp and envelope seq).
-    Fully validated; a mode the schema refuses raises its error."""
+
+    Validating it item by item (a model per agent and per mode) costs about as much as the
+    prediction cycle, so when everything passes the schema's checks done here in bulk the
+    message is assembled from the checked values; anything else goes through full
+    validation, which raises the schema's error.
+    """
+    built = _checked_message(result, objects, stamp=stamp, source_seq=source_seq)
+    if built is not None:
+        return built
+    return _validated_message(result, objects, stamp=stamp, source_seq=source_seq)
+
+
+def _checked_message(
+    result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
+) -> v2.PredictedObjects | None:
+    """The message, if every value passes what v2's validators check (None if one does not):
+    the stamps, seq and list bounds, each agent's tracked object, lane ids and 1 to
+    MAX_MODES modes whose probabilities sum to 1, each mode's kind, probability, lane ids
+    and (n, 5) numeric trajectory of 1 to MAX_TRAJECTORY_POINTS points, all of them finite
+    with t >= 0 and non-decreasing."""
+    agents = result.agents
+    if (
+        not (isinstance(stamp, float) or type(stamp) is int)
+        or not (math.isfinite(stamp) and stamp >= 0.0)
+        or type(source_seq) is not int
+        or source_seq < 0
+        or len(agents) > MAX_AGENTS
+    ):
+        return None
+    predicted, mode_fields, trajectories = [], [], []
+    for agent in agents:
+        obj, lane_ids = objects[agent.index], list(agent.lane_ids[:16])
+        if not isinstance(obj, TrackedObject) or not _identifiers(lane_ids) or not 1 <= len(agent.modes) <= MAX_MODES:
+            return None
+        modes, total = [], 0.0
+        for kind, probability, mode_lanes, trajectory in agent.modes:
+            mode_lanes = list(mode_lanes[:64])
+            if (
+                type(kind) is not str
+                or kind not in _V2_KINDS
+                or not _identifiers(mode_lanes)
+                or type(trajectory) is not np.ndarray
+                or trajectory.ndim != 2
+                or trajectory.shape[1] != 5
+                or not 1 <= len(trajectory) <= MAX_TRAJECTORY_POINTS
+            ):
+                return None
+            probability = _probability(probability)
+            if probability != probability:  # NaN passes the clamp
+                return None
+            total += probability
+            # the trajectory goes in once all points are checked, below
+            fields = {"kind": kind, "probability": probability, "lane_ids": mode_lanes, "trajectory": None}
+            mode_fields.append(fields)
+            modes.append(_built(v2.Mode, fields))
+            trajectories.append(trajectory)
+        if abs(total - 1.0) > 1e-3:
+            return None
+        predicted.append(_built(v2.PredictedObject, {"object": obj, "lane_ids": lane_ids, "modes": modes}))
+    if trajectories:
+        if not {t.dtype.kind for t in trajectories} <= {"f", "i", "u"}:
+            return None
+        points = np.concatenate(trajectories, dtype=_F8)
+        lengths = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))
+        ends = np.cumsum(lengths)
+        starts = ends - lengths
+        t = points[:, 0]
+        backwards = t[1:] < t[:-1]
+        backwards[starts[1:] - 1] = False  # a trajectory starts anew
+        if not (np.isfinite(points).all() and (t[starts] >= 0.0).all() and not backwards.any()):
+            return None
+        # One read-only buffer: each mode's trajectory is a view of its rows (v2's read-only
+        # (n, 5) float64 array), shared with nobody who could change it.
+        points.flags.writeable = False
+        for fields, a, b in zip(mode_fields, starts.tolist(), ends.tolist(), strict=True):
+            fields["trajectory"] = points[a:b]
+    return _built(
+        v2.PredictedObjects,
+        {"stamp": float(stamp), "source_stamp": float(stamp), "source_seq": source_seq, "objects": predicted},
+    )
+
+
+def _validated_message(
+    result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
+) -> v2.PredictedObjects:
     mode, agent_of = v2.Mode, v2.PredictedObject
     predicted = [
         agent_of(

@@ -30,6 +30,9 @@ class DeciderNode:
         self.last_predictions: PredictedObjects | None = None
         self.last_prediction_at = time.monotonic()  # the watchdog counts from start-up
         self.last_failsafe_at = -float("inf")
+        # a new map or route: settle it (Node.settle) after the next decision, which
+        # builds the core's caches of it, so they are settled too
+        self.unsettled = False
         self.pub = self.node.publisher("decision/yield")
         self.node.subscribe("ego/state", self._on_ego)
         self.node.subscribe("ego/route", self._on_route)
@@ -47,6 +50,7 @@ class DeciderNode:
 
     def _on_route(self, msg: EgoRoute, _: Envelope) -> None:
         self.route = msg
+        self.unsettled = True
         self.node.log.info("route", waypoints=len(msg.waypoints), lanes=len(set(msg.lane_ids)))
 
     def _on_stop_lines(self, msg: StopLines, _: Envelope) -> None:
@@ -54,12 +58,14 @@ class DeciderNode:
         if self.stop_lines is not None and same_map(self.stop_lines, msg):
             return
         self.stop_lines = msg
+        self.unsettled = True
         self.node.log.info("stop_lines", map=msg.map_id, count=len(msg.stop_lines))
 
     def _on_lanes(self, msg: MapLanes, _: Envelope) -> None:
         if self.lanes is not None and same_map(self.lanes, msg):
             return
         self.lanes = msg
+        self.unsettled = True
         self.node.log.info("lanes", map=msg.map_id, count=len(msg.lanes))
 
     def _on_predictions(self, msg: PredictedObjects, _: Envelope) -> None:
@@ -79,6 +85,9 @@ class DeciderNode:
             )
         self.pub.put(decision)
         self.node.diagnostics.count(f"decisions/{decision.decision.kind}")
+        if self.unsettled and not self.stale:
+            self.unsettled = False
+            self.node.settle()
 
     def _failsafe(self, reason: str, missing: list[str], stamp: float) -> YieldDecision:
         last = self.last_predictions

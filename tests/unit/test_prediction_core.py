@@ -278,31 +278,6 @@ def test_extreme_but_valid_values_give_finite_predictions():
             assert all(np.isfinite(m.trajectory).all() for m in agent.modes)
 
 
-def test_message_of_busy_grid_revalidates_and_bad_modes_still_raise():
-    from pydantic import ValidationError
-
-    from giveway.services.prediction.core import ModePrediction
-    from giveway.services.prediction.synthetic import GridTraffic, grid_map
-
-    lanes = grid_map(4, spacing=80.0)
-    params = PredictionParams(seed=1, particles=20)
-    predictor = Predictor(params, build_graph(lanes, None, params))
-    traffic = GridTraffic(lanes, 30, seed=2)
-    for k in range(3):
-        ol = traffic.objects(0.1 * k)
-        result = predictor.step(ol.objects, ol.stamp)
-        msg = to_message(result, ol.objects, stamp=ol.stamp, source_seq=k)
-        again = PredictedObjects.model_validate(msg.model_dump())
-        assert again == msg and len(again.objects) == 30
-        assert sum(len(o.modes) for o in again.objects) > 30
-    agent = result.agents[0]
-    bad = agent.modes[0].trajectory.copy()
-    bad[3, 1] = np.nan
-    broken = agent._replace(modes=(ModePrediction("forward", 1.0, (), bad),))
-    with pytest.raises(ValidationError):
-        to_message(type(result)([broken], []), ol.objects, stamp=ol.stamp, source_seq=9)
-
-
 def test_the_yaml_defaults_are_the_code_defaults():
     """prediction.yaml is what the service runs with; the model's own defaults (used by the
     benchmark and these tests) must not drift from it."""

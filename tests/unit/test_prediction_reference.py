@@ -1,6 +1,7 @@
 """The vectorised core and the per-particle reference loop give the same output."""
 
 import numpy as np
+import pytest
 
 from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
@@ -36,3 +37,30 @@ def test_core_matches_reference_loop():
     assert compared > 200
     assert any(m.kind == "stop" for ag in a.agents for m in ag.modes)
     assert any(len(ag.modes) > 1 for ag in a.agents)
+
+
+def test_core_matches_reference_when_no_particle_fits():
+    """A speed jump no particle can follow underflows every weight: both fall back to equal
+    weights (so a mode's probability is its share of the particles) and still agree."""
+    lanes = grid_map(3, spacing=80.0)
+    params = PredictionParams(seed=5, particles=20)
+    core = Predictor(params, build_graph(lanes, None, params))
+    ref = ReferencePredictor(params, build_graph(lanes, None, params))
+    traffic = GridTraffic(lanes, 8, seed=6)
+    for k in range(4):
+        objects = traffic.objects(0.1 * k).objects
+        if k >= 2:
+            objects = [o.model_copy(update={"v": o.v + 60.0}) for o in objects]
+        a, b = core.step(objects, 0.1 * k), ref.step(objects, 0.1 * k)
+        assert [x.track_id for x in a.agents] == [y.track_id for y in b.agents] and len(a.agents) == 8
+        for x, y in zip(a.agents, b.agents, strict=True):
+            probs = [m.probability for m in x.modes]
+            np.testing.assert_allclose(probs, [m.probability for m in y.modes], atol=1e-9)
+            assert sum(probs) == pytest.approx(1.0)
+            if k >= 2:
+                shares = np.array(probs) * params.particles
+                np.testing.assert_allclose(shares, np.round(shares), atol=1e-9)
+            for m, n in zip(x.modes, y.modes, strict=True):
+                diff = m.trajectory - n.trajectory
+                diff[..., 3] = (diff[..., 3] + np.pi) % (2 * np.pi) - np.pi
+                assert np.abs(diff).max() < 1e-6

@@ -1,0 +1,100 @@
+"""Node over real Zenoh: with debug logs each sample says where its time went, and
+``settle`` exempts long-lived state from the garbage collector without exempting garbage."""
+
+import gc
+import io
+import threading
+import weakref
+
+import pytest
+from conftest import wait_until
+
+from giveway.runtime import Node, RuntimeConfig
+from giveway.runtime.log import Logger
+from giveway.runtime.node import GC_YOUNG_THRESHOLD
+from giveway.schemas.v1 import Dimensions, EgoState, Pose
+
+
+class _Lines(io.StringIO):
+    def __init__(self) -> None:
+        super().__init__()
+        self.lock = threading.Lock()
+
+    def write(self, s: str) -> int:
+        with self.lock:
+            return super().write(s)
+
+    def lines(self, event: str) -> list[dict[str, str]]:
+        with self.lock:
+            text = self.getvalue()
+        found = []
+        for line in text.splitlines():
+            if f" DEBUG   {event} " in line:
+                found.append(dict(kv.split("=", 1) for kv in line.split(f" {event} ", 1)[1].split()))
+        return found
+
+
+def _ego(stamp: float) -> EgoState:
+    return EgoState(stamp=stamp, pose=Pose(x=0.0, y=0.0, yaw=0.0), speed=1.0,
+                    dimensions=Dimensions(length=4.8, width=1.9))
+
+
+@pytest.mark.parametrize("latest_only", [False, True])
+def test_debug_logs_time_decoding_waiting_handling_and_publishing(router, monkeypatch, latest_only):
+    monkeypatch.setenv("GIVEWAY_LOG_LEVEL", "debug")
+    monkeypatch.setenv("GIVEWAY_LOG_FORMAT", "text")
+    out = _Lines()
+    got: list[float] = []
+    with Node("timing_rx", RuntimeConfig(connect=[router]), log=Logger("timing_rx", out)) as rx, \
+            Node("timing_tx", RuntimeConfig(connect=[router]), log=Logger("timing_tx", out)) as tx:
+        rx.subscribe("ego/state", lambda m, _e: got.append(m.stamp), latest_only=latest_only)
+        pub = tx.publisher("ego/state")
+        stamp = iter(range(1, 10_000))
+        wait_until(lambda: pub.put(_ego(float(next(stamp)))) is not None and len(got) >= 3, timeout=15)
+    handled = [h for h in out.lines("handled") if h["stream"] == "ego/state"]
+    published = [p for p in out.lines("published") if p["stream"] == "ego/state"]
+    assert len(handled) >= 3 and len(published) >= len(handled)
+    for h in handled:
+        assert {"decode_ms", "wait_ms", "handler_ms", "handler_cpu_ms"} <= h.keys()
+        assert all(float(h[k]) >= 0.0 for k in ("decode_ms", "wait_ms", "handler_ms", "handler_cpu_ms"))
+    assert all(int(p["bytes"]) > 0 and float(p["encode_ms"]) >= 0.0 for p in published)
+
+
+def test_no_timing_lines_at_info(router, monkeypatch):
+    monkeypatch.setenv("GIVEWAY_LOG_LEVEL", "info")
+    out = _Lines()
+    got: list[float] = []
+    with Node("quiet_rx", RuntimeConfig(connect=[router]), log=Logger("quiet_rx", out)) as rx, \
+            Node("quiet_tx", RuntimeConfig(connect=[router])) as tx:
+        rx.subscribe("ego/state", lambda m, _e: got.append(m.stamp))
+        pub = tx.publisher("ego/state")
+        stamp = iter(range(1, 10_000))
+        wait_until(lambda: pub.put(_ego(float(next(stamp)))) is not None and len(got) >= 2, timeout=15)
+    assert out.lines("handled") == [] and out.lines("published") == []
+
+
+class _Cycle:
+    def __init__(self) -> None:
+        self.me = self
+
+
+def test_settle_collects_garbage_first_then_freezes_what_lives(router):
+    threshold = gc.get_threshold()
+    kept = _Cycle()
+    dropped = _Cycle()
+    gone = weakref.ref(dropped)
+    del dropped
+    try:
+        with Node("settle_probe", RuntimeConfig(connect=[router])) as node:
+            gc.disable()  # the cycle must not be collected before settle does it
+            try:
+                assert gone() is not None
+                node.settle()
+            finally:
+                gc.enable()
+            assert gone() is None, "garbage present at settle was frozen instead of collected"
+            assert gc.get_freeze_count() > 0 and gc.is_tracked(kept)
+            assert gc.get_threshold()[0] == GC_YOUNG_THRESHOLD
+    finally:
+        gc.unfreeze()
+        gc.set_threshold(*threshold)

@@ -1,0 +1,105 @@
+"""The per-cycle messages assembled from bulk checks (PredictedObjects v2, the decision's
+verdicts) equal what full validation gives, on the benchmark's own scene; and the bench
+reads an answer's source_seq without decoding the message."""
+
+import math
+
+import msgpack
+import pytest
+from pydantic import ValidationError
+
+from giveway.bench.pipeline import source_seq_of
+from giveway.bench.scene import SyntheticScene
+from giveway.runtime.params import load_params
+from giveway.schemas import encode, v1, v2
+from giveway.services.prediction.core import Predictor, build_graph
+from giveway.services.prediction.params import DEFAULT_PARAMS as PREDICTION_PARAMS
+from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.wire import to_message
+from giveway.services.yield_decider import core as decider_core
+from giveway.services.yield_decider.decision import (
+    DeciderInputs,
+    DeciderState,
+    FollowerResult,
+    PathResult,
+    _verdict,
+)
+from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_PARAMS
+from giveway.services.yield_decider.params import DeciderParams
+
+
+@pytest.fixture(scope="module")
+def cycles():
+    scene = SyntheticScene(60)
+    lanes, stops = scene.map_messages()
+    pp = load_params(PredictionParams, PREDICTION_PARAMS)
+    dp = load_params(DeciderParams, DECIDER_PARAMS)
+    predictor = Predictor(pp, build_graph(lanes, stops, pp))
+    state, out = DeciderState(), []
+    for k in range(8):
+        stamp = 0.1 * k
+        objects = scene.objects(stamp)
+        predicted = to_message(predictor.step(objects.objects, stamp), objects.objects, stamp=stamp, source_seq=k)
+        inputs = DeciderInputs(predicted, scene.ego(stamp), scene.route(0.0), stops, lanes)
+        decision, state = decider_core.decide(inputs, state, dp, stamp)
+        out.append((predicted, decision))
+    return out
+
+
+def test_predictions_and_decisions_equal_their_validated_copies_on_the_wire(cycles):
+    verdicts = set()
+    for predicted, decision in cycles:
+        for message, model in ((predicted, v2.PredictedObjects), (decision, v1.YieldDecision)):
+            again = model.model_validate(message.model_dump())
+            assert again == message
+            assert encode(again, seq=1, source="t") == encode(message, seq=1, source="t")
+        for verdict in decision.decision.agents:
+            assert v1.AgentVerdict.model_validate(verdict.model_dump()).model_dump() == verdict.model_dump()
+            verdicts.add(verdict.verdict)
+    assert len(verdicts) >= 2  # the scene exercises more than one kind of verdict
+
+
+def _obj(cycles):
+    return cycles[0][0].objects[0]
+
+
+_FOLLOWER = FollowerResult(follower=False, b=1.0, dtheta=0.5, s_along=3.0)
+
+
+@pytest.mark.parametrize(
+    ("verdict", "result", "field"),
+    [
+        ("collision", PathResult("voi", ttc=-0.5), "ttc"),
+        ("collision", PathResult("voi", conflict_s=math.inf), "conflict_arc_length"),
+        ("crashed", None, "verdict"),
+    ],
+)
+def test_a_verdict_the_schema_refuses_still_raises_its_error(cycles, verdict, result, field):
+    with pytest.raises(ValidationError, match=field):
+        _verdict(_obj(cycles), _FOLLOWER, verdict, 0 if result is not None else None, result)
+
+
+def test_a_verdict_keeps_the_values_validation_would_give(cycles):
+    obj = _obj(cycles)
+    got = _verdict(obj, _FOLLOWER, "no_conflict", 0, PathResult("voi", ttc=2.0, conflict_s=-1.0))
+    expected = v1.AgentVerdict(
+        track_id=obj.object.track_id, verdict="no_conflict", lateral_offset=1.0, heading_difference=0.5,
+        mode_index=0, mode_kind=obj.modes[0].kind, probability=obj.modes[0].probability, ttc=2.0,
+        conflict_arc_length=0.0,
+    )
+    assert got.model_dump() == expected.model_dump()
+
+
+def test_source_seq_is_read_from_the_encoded_answers(cycles):
+    predicted, decision = cycles[3]
+    assert source_seq_of(encode(predicted, seq=99, source="prediction")) == predicted.source_seq == 3
+    assert source_seq_of(encode(decision, seq=99, source="yield_decider")) == 3
+
+
+@pytest.mark.parametrize(
+    "data",
+    [b"\xc1not msgpack", msgpack.packb([1, 2]), msgpack.packb({"payload": {"stamp": 1.0}}),
+     msgpack.packb({"payload": {"source_seq": "7"}}), b""],
+)
+def test_source_seq_of_anything_else_is_none(data):
+    assert source_seq_of(data) is None
