@@ -177,6 +177,7 @@ class PathTables:
         self.row: dict[HypKey, int] = {}
         self.table = np.zeros((0, 5))
         self.speed_bound = np.zeros(0)
+        self.slowest_ahead = np.zeros(0)
         self.first = np.zeros(0, np.int64)
         self.count = np.zeros(0, np.int64)
         self.length = np.zeros(0)
@@ -211,6 +212,9 @@ class PathTables:
         self.stop_s = np.concatenate((self.stop_s, [h.stop_s for h in hyps]))
         self.base = np.concatenate((self.base, base))
         self.speed_bound = np.concatenate([self.speed_bound, *map(self._speed_bound, tables)])
+        self.slowest_ahead = np.concatenate(
+            [self.slowest_ahead, *(np.minimum.accumulate(t[::-1, 4])[::-1] for t in tables)]
+        )
         self._derive()
 
     def _speed_bound(self, table: Array) -> Array:
@@ -1059,15 +1063,24 @@ def profiled_motion(
     M, T = len(v0), len(t)
     s = batch.s0[:, None] + v0[:, None] * t[None, :]
     vel = np.repeat(v0[:, None], T, axis=1)
-    idx = (going & (v0 > 1e-3)).nonzero()[0]
+    paths = batch.paths
+    # a driver no faster than every target speed ahead never brakes
+    row = batch.row if batch.row is not None else batch.first
+    ahead = row + (paths.columns[0].take(row) < batch.s0)
+    idx = (going & (v0 > 1e-3) & (v0 > paths.slowest_ahead.take(ahead))).nonzero()[0]
     if not len(idx):
         return s, vel
-    paths = batch.paths
-    nseg = batch.count[idx] - 1
+    # the segments from the pose fit's on (those before it take no time) up to the one the
+    # mode reaches at its own speed within the horizon (braking only shortens that)
+    last = batch.first[idx] + batch.count[idx] - 1
+    first = np.minimum(row[idx], last - 1)
+    reach = batch.base[idx] + batch.s0[idx] + v0[idx] * float(t[-1])
+    nseg = np.minimum(np.searchsorted(paths.gs, reach, side="left"), last) - first
+    np.maximum(nseg, 1, out=nseg)
     total = int(nseg.sum())
     owner = np.repeat(np.arange(len(idx)), nseg)
     seg_start = np.cumsum(nseg) - nseg
-    row = np.arange(total) - np.repeat(seg_start, nseg) + np.repeat(batch.first[idx], nseg)
+    row = np.arange(total) - np.repeat(seg_start, nseg) + np.repeat(first, nseg)
     s_col = paths.columns[0]
     s0 = batch.s0[idx][owner]
     sa = np.maximum(s_col.take(row), s0)

@@ -92,9 +92,12 @@ class ReferencePredictor(Predictor):
             t_stop = v0 / decel if decel > 0.0 else math.inf
             going = not math.isfinite(dist) and v0 > 1e-3
             profile = _profile(h.table[:, 0].tolist(), h.table[:, 4].tolist(), s0, v0, p.comfort_decel)
+            k = 0  # the profile's segment at time t: times only grow
             for j, t in enumerate(self.t.tolist()):
                 if going:
-                    s, vel = _profiled(profile, t, v0, p.comfort_decel, length)
+                    while k < len(profile) - 1 and t >= profile[k + 1][0]:
+                        k += 1
+                    s, vel = _profiled(profile[k], t, v0, p.comfort_decel, length)
                 else:
                     tt = min(t, t_stop)
                     s = s0 + v0 * tt - 0.5 * decel * tt * tt
@@ -119,10 +122,15 @@ def _profile(s_col: list[float], v_target: list[float], s0: float, v0: float, de
     """Per segment of a path from ``s0`` on: (start time, start s, end s, constant-speed time,
     speed where braking starts, speed at the end, speed bound B) for a driver keeping ``v0``
     but braking at ``decel`` so as to be at most v_target at every point ahead."""
+    bounds = [0.0] * len(s_col)  # the least v_target^2 + 2 decel s at or after each point
+    lowest = math.inf
+    for j in range(len(s_col) - 1, -1, -1):
+        lowest = min(lowest, v_target[j] ** 2 + 2.0 * decel * s_col[j])
+        bounds[j] = lowest
     segments = []
     t = 0.0
     for k in range(len(s_col) - 1):
-        bound = min(v_target[j] ** 2 + 2.0 * decel * s_col[j] for j in range(k + 1, len(s_col)))
+        bound = bounds[k + 1]
         sa, sb = max(s_col[k], s0), max(s_col[k + 1], s0)
         c_end = min(max((bound - v0 * v0) / (2.0 * decel), sa), sb)
         t_const = (c_end - sa) / v0
@@ -134,14 +142,13 @@ def _profile(s_col: list[float], v_target: list[float], s0: float, v0: float, de
     return segments
 
 
-def _profiled(segments: list[tuple], t: float, v0: float, decel: float, length: float) -> tuple[float, float]:
-    """Arc length and speed at time ``t`` along a ``_profile``."""
-    for k in range(len(segments) - 1):
-        t0, sa, sb, t_const, v_brake, v_end, bound = segments[k]
-        if t < segments[k + 1][0]:
-            tau = t - t0
-            if tau <= t_const + 1e-9:
-                return min(sa + v0 * tau, sb), v0
-            v = max(v_brake - decel * (tau - t_const), v_end)
-            return min((bound - v * v) / (2.0 * decel), sb), v
-    return length, 0.0
+def _profiled(segment: tuple, t: float, v0: float, decel: float, length: float) -> tuple[float, float]:
+    """Arc length and speed at time ``t`` within one segment of a ``_profile``."""
+    t0, sa, sb, t_const, v_brake, v_end, bound = segment
+    if sa is None:  # past the path's end
+        return length, 0.0
+    tau = t - t0
+    if tau <= t_const + 1e-9:
+        return min(sa + v0 * tau, sb), v0
+    v = max(v_brake - decel * (tau - t_const), v_end)
+    return min((bound - v * v) / (2.0 * decel), sb), v
