@@ -173,8 +173,8 @@ def check_paths(
     w, s_w, yaw_w = frame.xy[c0:c1], frame.s[c0:c1], frame.yaw[c0:c1]
     half_l = ego.length / 2.0 + params.longitudinal_safety
     half_w = ego.width / 2.0 + params.lateral_safety
-    _, _, _, joins, length, width = zip(*paths, strict=True)
-    joins, length, width = np.array(joins), np.array(length), np.array(width)
+    _, _, _, joins, length, width, speed = zip(*paths, strict=True)
+    joins, length, width, speed = np.array(joins), np.array(length), np.array(width), np.array(speed)
     reach_all = np.hypot(half_l, half_w) + 0.5 * np.hypot(length, width)
     half_length, half_width = length / 2.0, width / 2.0
 
@@ -271,7 +271,12 @@ def check_paths(
     ttc = np.abs(lag)
     # an agent driving ego's way is followed or follows: a following gap, not a crossing one
     follows = cos_d[box] > params.follow_heading_cos
-    after = np.where(follows, params.follow_time_threshold, params.time_threshold)
+    closing = np.maximum(speed[path_of] - ego.speed[c0:c1][n[box]], 0.0)
+    after = np.where(
+        follows,
+        params.follow_time_threshold + closing**2 / (2.0 * params.follower_deceleration * np.maximum(speed[path_of], 0.1)),
+        params.time_threshold,
+    )
     before = np.where(follows, params.follow_time_threshold, params.lead_time_threshold)
     hit = (lag < after) & (lag > -before)
     # A mode collides when any of its pairs does; the reported pair is its colliding pair

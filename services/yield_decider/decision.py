@@ -94,6 +94,7 @@ class Path(NamedTuple):
     )
     length: float  # [m] agent length
     width: float  # [m] agent width
+    speed: float  # [m/s] the mode's speed where it starts
 
 
 class FollowerResult(NamedTuple):
@@ -121,38 +122,43 @@ class PathResult(NamedTuple):
 class EgoView:
     s: float  # [m] ego along the route
     arrival: np.ndarray  # [s] when ego would reach each route waypoint going now (inf behind it)
+    speed: np.ndarray  # [m/s] ego's speed there (0 behind it)
     length: float
     width: float
 
 
 def arrival_times(
     frame: RouteFrame, s_ego: float, speed: float, s_end: float, lanes: dict[str, Lane], params: DeciderParams
-) -> np.ndarray:
-    """Ego's time cost t_n to every route waypoint up to ``s_end`` if it went now: from its
-    speed, accelerating at ``ego_acceleration`` up to each lane's speed limit.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ego's time cost t_n to every route waypoint up to ``s_end`` if it went now, and its
+    speed there: from its speed, accelerating at ``ego_acceleration`` up to each lane's
+    speed limit.
 
     The paper's t_n = D / V holds for an ego at speed; from a stop it would be infinite, and
     any floor speed makes far waypoints too late and near ones too early, so a waiting ego
     misjudges both the gaps it could take and the ones it must not."""
     out = np.full(len(frame.s), np.inf)
+    speeds = np.zeros(len(frame.s))
     k0 = int(np.searchsorted(frame.s, s_ego, side="left"))
     k1 = int(np.searchsorted(frame.s, s_end, side="right")) + 1
     if k0 >= len(frame.s):
-        return out
+        return out, speeds
     s = frame.s[k0:k1]
     limit = [lanes[i].speed_limit if i in lanes else params.ego_max_speed for i in frame.lane_ids[k0:k1]]
     a2 = 2.0 * params.ego_acceleration
     t, v, last = 0.0, max(speed, 0.0), s_ego
-    times = []
+    times, vs = [], []
     for sk, lim in zip(s.tolist(), limit, strict=True):
         ds = sk - last
         v_next = min(math.sqrt(v * v + a2 * ds), max(min(lim, params.ego_max_speed), v))
         if ds > 0.0:
             t += 2.0 * ds / max(v + v_next, 1e-6)
         times.append(t)
+        vs.append(v_next)
         v, last = v_next, sk
     out[k0:k1] = times
-    return out
+    speeds[k0:k1] = vs
+    return out, speeds
 
 
 _OUT_OF_RANGE = FollowerResult(False, None, math.nan, -math.inf)
@@ -427,7 +433,7 @@ def agent_paths(
                 if k == 0:
                     continue  # nothing of this mode lies within reach: it meets nothing
             joins = not lanes or not before.isdisjoint(lanes)
-            out.append(Path(i, j, points, joins, length, width))
+            out.append(Path(i, j, points, joins, length, width, float(points[0][4])))
     return out
 
 
@@ -612,9 +618,11 @@ def decide_with(
         # a new line starts fresh, but a fail-safe just before still forbids committing
         carried = state.last_kind if state.last_kind == "fail_safe" else None
         state = DeciderState(stop_line=area.stop_line.id, last_kind=carried)
+    arrival, speed = arrival_times(frame, s_ego, ego.speed, area.s_end, lanes, params)
     view = EgoView(
         s=s_ego,
-        arrival=arrival_times(frame, s_ego, ego.speed, area.s_end, lanes, params),
+        arrival=arrival,
+        speed=speed,
         length=ego.dimensions.length,
         width=ego.dimensions.width,
     )

@@ -112,6 +112,14 @@ class DeciderParams(BaseModel):
             " a time gap below this, before or after ego, is a collision"
         ),
     )
+    follower_deceleration: float = Field(
+        gt=0.0,
+        le=10.0,
+        description=(
+            "[m/s²] braking a vehicle coming up behind ego may need to match ego's speed: the"
+            " following window after ego grows by (v_agent - v_ego)² / (2 · this · v_agent)"
+        ),
+    )
     follow_heading: float = Field(
         ge=0.0,
         le=90.0,

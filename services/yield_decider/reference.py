@@ -113,6 +113,7 @@ def check_paths(
     window = list(range(lo, min(hi, len(s_all))))
     ahead = [k for k in window if s_all[k] >= ego.s]
     arrival = ego.arrival.tolist()
+    ego_speed = ego.speed.tolist()
     half_l = ego.length / 2.0 + params.longitudinal_safety
     half_w = ego.width / 2.0 + params.lateral_safety
     results = []
@@ -157,7 +158,9 @@ def check_paths(
                 lag = t - arrival[k]  # > 0: the agent gets there after ego
                 ttc = abs(lag)
                 if cos_d > params.follow_heading_cos:
-                    after = before = params.follow_time_threshold
+                    closing = max(path.speed - ego_speed[k], 0.0)
+                    before = params.follow_time_threshold
+                    after = before + closing**2 / (2.0 * params.follower_deceleration * max(path.speed, 0.1))
                 else:
                     after, before = params.time_threshold, params.lead_time_threshold
                 if -before < lag < after:

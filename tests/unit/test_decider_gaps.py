@@ -30,7 +30,7 @@ def _arrivals(speed: float, params: DeciderParams = P):
     frame = cached_route_frame(inputs.route, params)
     s_ego, _ = ego_on_route(frame, ego)
     lanes = map_index(inputs.lanes).lanes
-    return frame, s_ego, arrival_times(frame, s_ego, speed, s_ego + 60.0, lanes, params)
+    return frame, s_ego, arrival_times(frame, s_ego, speed, s_ego + 60.0, lanes, params)[0]
 
 
 def test_a_standing_ego_reaches_a_waypoint_as_it_accelerates():
@@ -64,7 +64,7 @@ def test_the_kinematic_time_is_earlier_than_a_floor_speed_far_away_and_later_nea
     assert t[k_far] == pytest.approx(math.sqrt(2.0 * (frame.s[k_far] - s_ego)), rel=1e-3)
 
 
-def _kinds(impl, inputs, track: int) -> dict[tuple[float, float], bool]:
+def _kinds(impl, inputs, track: int, **kw) -> dict[tuple[float, float], bool]:
     """Whether ``track`` is yielded to, by (follow_time_threshold, crossing thresholds)."""
     out = {}
     for follow in (0.2, 6.0):
@@ -74,6 +74,7 @@ def _kinds(impl, inputs, track: int) -> dict[tuple[float, float], bool]:
                 time_threshold=crossing,
                 lead_time_threshold=crossing,
                 emergency_ttc=0.1,
+                **kw,
             )
             d, _ = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
             out[follow, crossing] = track in getattr(d.decision, "yield_to", [])
@@ -82,10 +83,28 @@ def _kinds(impl, inputs, track: int) -> dict[tuple[float, float], bool]:
 
 @pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
 def test_a_merging_car_is_judged_by_the_following_window(impl):
-    """The main-road car drives ego's way where the ramp joins (least gap 0.31 s): only
-    follow_time_threshold decides, whatever the crossing thresholds are."""
-    kinds = _kinds(impl, scenes.highway_merge(main_x=-130.0).inputs(), 40)
+    """The main-road car drives ego's way where the ramp joins (least gap 0.75 s): only
+    follow_time_threshold (and the closing term, small with a hard-braking follower)
+    decides, whatever the crossing thresholds are."""
+    kinds = _kinds(impl, scenes.highway_merge(main_x=-140.0).inputs(), 40, follower_deceleration=10.0)
     assert kinds == {(0.2, 0.2): False, (0.2, 6.0): False, (6.0, 0.2): True, (6.0, 6.0): True}
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_faster_car_behind_ego_needs_a_longer_gap_the_gentler_it_may_brake(impl):
+    """The main-road car at 25 m/s comes 0.75 s after ego, which merges at about 15 m/s: to
+    keep its distance it must shed 10 m/s. Braking at 10 m/s² that costs it 0.2 s of gap
+    (no yield with a 0.2 s following window); at 1 m/s² 2 s (yield)."""
+    inputs = scenes.highway_merge(main_x=-140.0).inputs()
+    yielded = {}
+    for decel in (1.0, 10.0):
+        params = with_params(
+            follow_time_threshold=0.2, time_threshold=0.2, lead_time_threshold=0.2,
+            emergency_ttc=0.1, follower_deceleration=decel,
+        )
+        d, _ = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
+        yielded[decel] = 40 in getattr(d.decision, "yield_to", [])
+    assert yielded == {1.0: True, 10.0: False}
 
 
 @pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
