@@ -125,6 +125,20 @@ class Monitor:
             return False
         return other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
 
+    def _following_its_leader(self, other: Other, by_id: dict[str, "Other"]) -> bool:
+        """Braking behind a leader other than ego that is itself slowing down, within the
+        headway: car following, which every policy's episode shows alike (seen: a car 1 s
+        behind an oncoming left-turner braking for its turn). Were ego the cause, the leader
+        would brake for ego first and be the disturbed one."""
+        if other.leader in (None, self.ego) or other.leader_gap is None:
+            return False
+        leader = by_id.get(other.leader)
+        return (
+            leader is not None
+            and leader.accel < 0.0
+            and other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
+        )
+
     def _priority_near(self, area: Area, other: Other, horizon_m: float) -> bool:
         if other.lane in area.foe_internal:
             return True
@@ -151,6 +165,7 @@ class Monitor:
         if ego_s is None:  # ego is off its route (should not happen): nothing to judge this step
             return
         p = self.params
+        by_id = {o.id: o for o in others}
         for area in self.areas:
             inside = area.stop_s <= ego_s <= area.exit_s + p.area_exit_distance
             if inside:
@@ -159,6 +174,7 @@ class Monitor:
                         o.accel >= -p.disturb_decel
                         or o.id in self.disturbed
                         or o.edge == area.ego_edge
+                        or self._following_its_leader(o, by_id)
                     ):
                         continue
                     if self._priority_near(area, o, p.disturb_range) or self._close_behind_ego(o):

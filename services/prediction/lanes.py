@@ -83,7 +83,7 @@ class LaneGraph:
         stop_lines: StopLines | None = None,
         *,
         cell: float = 10.0,
-        max_lat_accel: float = 2.5,
+        max_lat_accel: float = 4.0,
         forward_heading: float = 0.35,
         branch_heading_distance: float = 15.0,
     ) -> None:

@@ -155,6 +155,20 @@ def test_a_car_behind_ego_is_disturbed_only_within_the_headway():
     assert "leader ego at 10.0 m" in m.disturbed["near"][2]
 
 
+def test_a_car_braking_behind_its_own_slowing_leader_is_not_disturbed():
+    area = referee.Area("J", 100.0, 110.0, frozenset({"main"}), frozenset({":J_1_0"}), "minor")
+    m = referee.Monitor(RefereeParams(), [area], "ego")
+    turner = _other("turner", "main", "main_0", 90.0, 100.0, 6.0, -2.5)
+    # 14 m at 13 m/s is 1.1 s behind the slowing turner; 40 m is 3 s, too far to be following it
+    close = _other("close", "main", "main_0", 71.0, 100.0, 13.0, -3.5, "turner", 14.0)
+    far = _other("far", "main", "main_0", 45.0, 100.0, 13.0, -3.5, "turner", 40.0)
+    # behind a leader that is not slowing, hard braking is not car following
+    cruising = replace(turner, id="cruiser", accel=0.0)
+    behind = _other("behind", "main", "main_0", 50.0, 100.0, 13.0, -3.5, "cruiser", 14.0)
+    m.update(3.0, 105.0, 4.0, False, [turner, close, far, cruising, behind])
+    assert sorted(m.disturbed) == ["behind", "far"]
+
+
 @pytest.fixture(scope="module")
 def roundabout(tmp_path_factory):
     return scenarios.build("roundabout", tmp_path_factory.mktemp("work"), 7)
