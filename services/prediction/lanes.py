@@ -65,8 +65,9 @@ class Hypothesis:
 
     kind: str  # forward / left / right / stop
     lanes: tuple[int, ...]
-    table: Array  # (n, 5): s [m] from the first lane's start, x [m], y [m], yaw [rad] of the
+    table: Array  # (n, 6): s [m] from the first lane's start, x [m], y [m], yaw [rad] of the
     # segment leaving the point (unwrapped, so it interpolates), target speed [m/s] there
+    # (limit and curve), the lane's speed limit [m/s] there
     stop_s: float  # [m] where a stop mode halts (inf otherwise)
     lane_ids: tuple[str, ...]
     key: tuple[str, tuple[int, ...]]  # identity across cycles: (kind, lanes)
@@ -83,7 +84,7 @@ class LaneGraph:
         stop_lines: StopLines | None = None,
         *,
         cell: float = 10.0,
-        max_lat_accel: float = 4.0,
+        max_lat_accel: float = 2.5,
         forward_heading: float = 0.35,
         branch_heading_distance: float = 15.0,
     ) -> None:
@@ -345,12 +346,12 @@ class LaneGraph:
         bend = np.zeros(n, bool)
         bend[1:-1] = turn > 1e-9
         change = np.zeros(n, bool)
-        change[1:] = v_target[1:] != v_target[:-1]
+        change[1:] = (v_target[1:] != v_target[:-1]) | (limits[1:] != limits[:-1])
         keep = bend | change
         keep[:-1] |= keep[1:].copy()
         keep[1:] |= bend[:-1] | change[1:]
         keep[0] = keep[-1] = True
-        table = np.column_stack((s, xy, yaw, v_target))[keep]
+        table = np.column_stack((s, xy, yaw, v_target, limits))[keep]
         return Hypothesis(
             kind,
             seq,

@@ -62,7 +62,7 @@ class PredictionParams(BaseModel):
         2.0, gt=0.0, description="deceleration drivers use towards curves and lines [m/s^2]"
     )
     max_lat_accel: float = Field(
-        4.0, gt=0.0, description="lateral acceleration that sets curve speeds [m/s^2]"
+        2.5, gt=0.0, description="lateral acceleration that sets curve speeds [m/s^2]"
     )
     rejuvenation: float = Field(
         0.1, ge=0.0, le=1.0, description="share of particles re-drawn uniformly per cycle [-]"
