@@ -175,10 +175,9 @@ class PathTables:
     def __init__(self, comfort_decel: float) -> None:
         self.comfort_decel = comfort_decel
         self.row: dict[HypKey, int] = {}
-        self.table = np.zeros((0, 6))
+        self.table = np.zeros((0, 5))
         self.speed_bound = np.zeros(0)
-        self.limit_bound = np.zeros(0)  # as speed_bound, of the lanes' speed limits alone
-        self.slowest_limit = np.zeros(0)  # the least speed limit at or after each point [m/s]
+        self.slowest_ahead = np.zeros(0)  # the least target speed at or after each point [m/s]
         self.first = np.zeros(0, np.int64)
         self.count = np.zeros(0, np.int64)
         self.length = np.zeros(0)
@@ -213,9 +212,8 @@ class PathTables:
         self.stop_s = np.concatenate((self.stop_s, [h.stop_s for h in hyps]))
         self.base = np.concatenate((self.base, base))
         self.speed_bound = np.concatenate([self.speed_bound, *map(self._speed_bound, tables)])
-        self.limit_bound = np.concatenate([self.limit_bound, *map(self._limit_bound, tables)])
-        self.slowest_limit = np.concatenate(
-            [self.slowest_limit, *(np.minimum.accumulate(t[::-1, 5])[::-1] for t in tables)]
+        self.slowest_ahead = np.concatenate(
+            [self.slowest_ahead, *(np.minimum.accumulate(t[::-1, 4])[::-1] for t in tables)]
         )
         self._derive()
 
@@ -224,10 +222,6 @@ class PathTables:
         2 comfort_decel s [m^2/s^2]. A driver at s0 before them all can be going at most
         sqrt(that - 2 comfort_decel s0) to brake comfortably to each one's target speed."""
         bound = table[:, 4] ** 2 + 2.0 * self.comfort_decel * table[:, 0]
-        return np.minimum.accumulate(bound[::-1])[::-1]
-
-    def _limit_bound(self, table: Array) -> Array:
-        bound = table[:, 5] ** 2 + 2.0 * self.comfort_decel * table[:, 0]
         return np.minimum.accumulate(bound[::-1])[::-1]
 
     def _derive(self) -> None:
@@ -1059,22 +1053,21 @@ def profiled_motion(
     batch: PathBatch, v0: Array, t: Array, going: NDArray[np.bool_], decel: float
 ) -> tuple[Array, Array]:
     """Arc length [m] and speed [m/s] of each mode at the times ``t`` for a driver who keeps
-    ``v0`` except where a lower speed limit ahead makes it brake at ``decel``, and takes its
-    speed back once past it (curve speeds are left to the weighting: the path's curvature
-    at lane joints is too noisy for timing). Only the modes ``going``
+    ``v0`` except where the path's speed bound makes it brake at ``decel`` (to a curve or a
+    lower limit ahead), and takes its speed back once past them. Only the modes ``going``
     follow the profile; the others keep ``v0`` (the caller gives them their own).
 
     Within a segment of the path table the bound is sqrt(B - 2 decel s) with B the next
-    row's limit bound, so each segment is an exact constant-speed part followed by an
+    row's speed bound, so each segment is an exact constant-speed part followed by an
     exact braking part; the times at the segment ends then place every query."""
     M, T = len(v0), len(t)
     s = batch.s0[:, None] + v0[:, None] * t[None, :]
     vel = np.repeat(v0[:, None], T, axis=1)
     paths = batch.paths
-    # a driver no faster than every speed limit ahead never brakes
+    # a driver no faster than every target speed ahead never brakes
     row = batch.row if batch.row is not None else batch.first
     ahead = row + (paths.columns[0].take(row) < batch.s0)
-    idx = (going & (v0 > 1e-3) & (v0 > paths.slowest_limit.take(ahead))).nonzero()[0]
+    idx = (going & (v0 > 1e-3) & (v0 > paths.slowest_ahead.take(ahead))).nonzero()[0]
     if not len(idx):
         return s, vel
     # the segments from the pose fit's on (those before it take no time) up to the one the
@@ -1092,7 +1085,7 @@ def profiled_motion(
     s0 = batch.s0[idx][owner]
     sa = np.maximum(s_col.take(row), s0)
     sb = np.maximum(s_col.take(row + 1), s0)
-    bound = paths.limit_bound.take(row + 1)
+    bound = paths.speed_bound.take(row + 1)
     u = v0[idx][owner]
     two_b = 2.0 * decel
     # the constant-speed part ends where the bound falls to u

@@ -65,9 +65,8 @@ class Hypothesis:
 
     kind: str  # forward / left / right / stop
     lanes: tuple[int, ...]
-    table: Array  # (n, 6): s [m] from the first lane's start, x [m], y [m], yaw [rad] of the
+    table: Array  # (n, 5): s [m] from the first lane's start, x [m], y [m], yaw [rad] of the
     # segment leaving the point (unwrapped, so it interpolates), target speed [m/s] there
-    # (limit and curve), the lane's speed limit [m/s] there
     stop_s: float  # [m] where a stop mode halts (inf otherwise)
     lane_ids: tuple[str, ...]
     key: tuple[str, tuple[int, ...]]  # identity across cycles: (kind, lanes)
@@ -331,9 +330,7 @@ class LaneGraph:
         seg_yaw = np.arctan2(d[:, 1], d[:, 0])
         yaw = np.unwrap(np.append(seg_yaw, seg_yaw[-1:]))
         turn = np.abs(wrap_angle(np.diff(seg_yaw)))
-        ds = np.maximum(0.5 * (np.diff(s)[1:] + np.diff(s)[:-1]), 0.5)
-        curvature = np.concatenate(([0.0], turn / ds, [0.0]))
-        v_curve = np.sqrt(self._alat / np.maximum(curvature, 1e-6))
+        v_curve = np.sqrt(self._alat / np.maximum(_curvature(s, yaw[:-1]), 1e-6))
         v_target = np.minimum(limits, v_curve)
         stop_s = np.inf
         if kind == "stop":
@@ -346,12 +343,12 @@ class LaneGraph:
         bend = np.zeros(n, bool)
         bend[1:-1] = turn > 1e-9
         change = np.zeros(n, bool)
-        change[1:] = (v_target[1:] != v_target[:-1]) | (limits[1:] != limits[:-1])
+        change[1:] = v_target[1:] != v_target[:-1]
         keep = bend | change
         keep[:-1] |= keep[1:].copy()
         keep[1:] |= bend[:-1] | change[1:]
         keep[0] = keep[-1] = True
-        table = np.column_stack((s, xy, yaw, v_target, limits))[keep]
+        table = np.column_stack((s, xy, yaw, v_target))[keep]
         return Hypothesis(
             kind,
             seq,
@@ -363,3 +360,25 @@ class LaneGraph:
 
     def lane_ids(self, seq: Sequence[int]) -> tuple[str, ...]:
         return tuple(self.ids[i] for i in seq)
+
+
+CURVE_WINDOW = 5.0  # [m] either side of a point over which its curvature is read
+SHORT_SEGMENT = 0.2  # [m] segments shorter than this (lane joints) say nothing of the heading
+
+
+def _curvature(s: NDArray[np.float64], seg_yaw: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Curvature [1/m] at each point of a path with arc lengths ``s`` and unwrapped segment
+    headings ``seg_yaw``: the heading change over ``CURVE_WINDOW`` either side, divided by
+    the length it is read over. A point-wise turn / spacing makes a lane joint (a few
+    centimetres of segment at an odd angle) a hairpin, and a ring car at 8 m/s would be
+    expected to crawl there."""
+    ds = np.diff(s)
+    keep = ds > SHORT_SEGMENT
+    if not keep.any():
+        return np.zeros(len(s))
+    mid = 0.5 * (s[:-1] + s[1:])[keep]
+    heading = seg_yaw[keep]
+    lo = np.maximum(s - CURVE_WINDOW, s[0])
+    hi = np.minimum(s + CURVE_WINDOW, s[-1])
+    change = np.abs(np.interp(hi, mid, heading) - np.interp(lo, mid, heading))
+    return change / np.maximum(hi - lo, 1e-6)

@@ -91,7 +91,7 @@ class ReferencePredictor(Predictor):
                 decel = min(v0 * v0 / (2.0 * dist), p.max_decel)
             t_stop = v0 / decel if decel > 0.0 else math.inf
             going = not math.isfinite(dist) and v0 > 1e-3
-            profile = _profile(h.table[:, 0].tolist(), h.table[:, 5].tolist(), s0, v0, p.comfort_decel)
+            profile = _profile(h.table[:, 0].tolist(), h.table[:, 4].tolist(), s0, v0, p.comfort_decel)
             k = 0  # the profile's segment at time t: times only grow
             for j, t in enumerate(self.t.tolist()):
                 if going:
@@ -118,14 +118,14 @@ class ReferencePredictor(Predictor):
         return out
 
 
-def _profile(s_col: list[float], limit: list[float], s0: float, v0: float, decel: float) -> list[tuple]:
+def _profile(s_col: list[float], v_target: list[float], s0: float, v0: float, decel: float) -> list[tuple]:
     """Per segment of a path from ``s0`` on: (start time, start s, end s, constant-speed time,
     speed where braking starts, speed at the end, speed bound B) for a driver keeping ``v0``
-    but braking at ``decel`` so as to be at most the speed limit at every point ahead."""
-    bounds = [0.0] * len(s_col)  # the least limit^2 + 2 decel s at or after each point
+    but braking at ``decel`` so as to be at most the target speed at every point ahead."""
+    bounds = [0.0] * len(s_col)  # the least v_target^2 + 2 decel s at or after each point
     lowest = math.inf
     for j in range(len(s_col) - 1, -1, -1):
-        lowest = min(lowest, limit[j] ** 2 + 2.0 * decel * s_col[j])
+        lowest = min(lowest, v_target[j] ** 2 + 2.0 * decel * s_col[j])
         bounds[j] = lowest
     segments = []
     t = 0.0
