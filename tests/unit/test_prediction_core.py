@@ -79,6 +79,41 @@ def test_car_that_slows_and_turns_gets_the_turn_mode_within_1_5_s():
     assert turning and all(prob(a, "Jr") > 0.8 for a in turning)
 
 
+def test_a_turn_mode_brakes_for_the_curve_and_the_straight_mode_keeps_its_speed():
+    """12 m/s, 25 m before the radius-10 right turn: its mode slows to about the curve speed
+    (sqrt(2.5 m/s² x 10 m) = 5 m/s) before the turn, braking at comfort_decel, so it gets
+    there later than at 12 m/s; the straight mode keeps 12 m/s."""
+    lanes = t_junction()
+    cycles, _ = drive(lanes, ["A", "Jr", "C"], lambda t, s: 12.0, 0.5, start=115.0)
+    agent = cycles[-1][2]
+    turn = next(m for m in agent.modes if m.kind == "right")
+    straight = next(m for m in agent.modes if m.kind == "forward")
+    assert straight.trajectory[:, 4].min() > 11.0
+    v = turn.trajectory[:, 4]
+    assert v[0] > 11.0 and 4.0 < v.min() < 6.5
+    assert np.all(np.diff(v[: int(np.argmin(v)) + 1]) <= 1e-9)  # braking until the slowest point
+    dv = -np.diff(v[: int(np.argmin(v)) + 1]) / np.diff(turn.trajectory[: int(np.argmin(v)) + 1, 0])
+    # already faster than comfortable braking allows here, it drops to that speed at once
+    assert dv[0] > PredictionParams().comfort_decel
+    assert dv[1:].max() <= PredictionParams().comfort_decel + 1e-6
+    assert np.hypot(*(turn.trajectory[8, 1:3] - turn.trajectory[0, 1:3])) < 12.0 * 2.0 - 1.0
+
+
+def test_a_lane_joint_is_no_hairpin():
+    """Curvature is read over 5 m either side: a 3 cm segment at 60 degrees where two lanes
+    meet, on a straight road, sets no curve speed; a radius-20 ring still reads 1/20."""
+    from giveway.services.prediction.lanes import _curvature
+
+    s = np.array([0.0, 10.0, 10.03, 20.0, 30.0])
+    heading = np.array([0.0, math.radians(60.0), 0.0, 0.0])
+    assert _curvature(s, heading).max() < 1e-9
+    ring = np.linspace(0.0, math.pi / 2.0, 41)
+    s_ring = 20.0 * ring
+    seg = 0.5 * (ring[:-1] + ring[1:]) + math.pi / 2.0
+    k = _curvature(s_ring, seg)
+    assert np.allclose(k[8:-8], 1.0 / 20.0, rtol=0.02)
+
+
 def test_turn_mode_kind_is_right_at_the_split():
     lanes = t_junction()
     cycles, _ = drive(lanes, ["A", "Jr", "C"], slow_then_turn, 9.0, start=70.0)
