@@ -91,13 +91,13 @@ class ReferencePredictor(Predictor):
                 decel = min(v0 * v0 / (2.0 * dist), p.max_decel)
             t_stop = v0 / decel if decel > 0.0 else math.inf
             going = not math.isfinite(dist) and v0 > 1e-3
-            profile = _profile(h.table[:, 0].tolist(), h.table[:, 4].tolist(), s0, v0, p.comfort_decel)
-            k = 0  # the profile's segment at time t: times only grow
+            profile = _profile(s_col, h.table[:, 4].tolist(), s0, v0, p.comfort_decel) if going else []
+            seg = 0  # the profile's segment at time t: times only grow
             for j, t in enumerate(self.t.tolist()):
                 if going:
-                    while k < len(profile) - 1 and t >= profile[k + 1][0]:
-                        k += 1
-                    s, vel = _profiled(profile[k], t, v0, p.comfort_decel, length)
+                    while seg < len(profile) - 1 and t >= profile[seg + 1][0]:
+                        seg += 1
+                    s, vel = _profiled(profile[seg], t, v0, p.comfort_decel, length)
                 else:
                     tt = min(t, t_stop)
                     s = s0 + v0 * tt - 0.5 * decel * tt * tt

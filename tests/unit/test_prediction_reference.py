@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
+from giveway.geometry import point_at
+from giveway.schemas.v1 import TrackedObject
 from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.reference import ReferencePredictor
-from giveway.services.prediction.synthetic import GridTraffic, grid_map, stop_lines_at
+from giveway.services.prediction.synthetic import GridTraffic, grid_map, stop_lines_at, t_junction
 
 
 def test_core_matches_reference_loop():
@@ -64,3 +66,26 @@ def test_core_matches_reference_when_no_particle_fits():
                 diff = m.trajectory - n.trajectory
                 diff[..., 3] = (diff[..., 3] + np.pi) % (2 * np.pi) - np.pi
                 assert np.abs(diff).max() < 1e-6
+
+
+def test_core_and_reference_agree_on_a_standing_car_before_a_split():
+    """A car standing 10 m before the T-junction's split with a stop line ahead: modes that
+    no particle holds move at its observed 0 m/s, which the reference's speed profile must
+    not divide by (it did: ZeroDivisionError)."""
+    lanes = t_junction()
+    stops = stop_lines_at(lanes, ["A"])
+    params = PredictionParams(particles=4, rejuvenation=0.0)
+    core = Predictor(params, build_graph(lanes, stops, params))
+    ref = ReferencePredictor(params, build_graph(lanes, stops, params))
+    line = np.asarray(next(ln for ln in lanes.lanes if ln.id == "A").waypoints)[:, :2]
+    x, y, yaw = point_at(line, 130.0)[0]
+    objects = [TrackedObject(track_id=1, x=x, y=y, yaw=yaw, v=0.0, width=1.8, length=4.5)]
+    for k in range(5):
+        a, b = core.step(objects, 0.1 * k), ref.step(objects, 0.1 * k)
+        modes = list(zip(a.agents[0].modes, b.agents[0].modes, strict=True))
+        assert len(modes) > 1
+        for m, n in modes:
+            assert m.kind == n.kind and abs(m.probability - n.probability) < 1e-9
+            diff = m.trajectory - n.trajectory
+            diff[..., 3] = (diff[..., 3] + np.pi) % (2 * np.pi) - np.pi
+            assert np.abs(diff).max() < 1e-6
