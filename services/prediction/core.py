@@ -1060,9 +1060,8 @@ def profiled_motion(
     Within a segment of the path table the bound is sqrt(B - 2 decel s) with B the next
     row's speed bound, so each segment is an exact constant-speed part followed by an
     exact braking part; the times at the segment ends then place every query."""
-    M, T = len(v0), len(t)
     s = batch.s0[:, None] + v0[:, None] * t[None, :]
-    vel = np.repeat(v0[:, None], T, axis=1)
+    vel = np.repeat(v0[:, None], len(t), axis=1)
     paths = batch.paths
     # a driver no faster than every target speed ahead never brakes
     row = batch.row if batch.row is not None else batch.first
@@ -1080,12 +1079,12 @@ def profiled_motion(
     total = int(nseg.sum())
     owner = np.repeat(np.arange(len(idx)), nseg)
     seg_start = np.cumsum(nseg) - nseg
-    row = np.arange(total) - np.repeat(seg_start, nseg) + np.repeat(first, nseg)
+    seg_row = np.arange(total) - np.repeat(seg_start, nseg) + np.repeat(first, nseg)
     s_col = paths.columns[0]
     s0 = batch.s0[idx][owner]
-    sa = np.maximum(s_col.take(row), s0)
-    sb = np.maximum(s_col.take(row + 1), s0)
-    bound = paths.speed_bound.take(row + 1)
+    sa = np.maximum(s_col.take(seg_row), s0)
+    sb = np.maximum(s_col.take(seg_row + 1), s0)
+    bound = paths.speed_bound.take(seg_row + 1)
     u = v0[idx][owner]
     two_b = 2.0 * decel
     # the constant-speed part ends where the bound falls to u
@@ -1101,7 +1100,7 @@ def profiled_motion(
     axis = np.minimum(t_end, span - 0.5) + owner * span
     q = t[None, :] + (np.arange(len(idx)) * span)[:, None]
     seg = np.searchsorted(axis, q, side="right")
-    past = seg >= np.repeat(seg_start + nseg, T).reshape(len(idx), T)  # beyond the path's end
+    past = seg >= (seg_start + nseg)[:, None]  # beyond the path's end
     seg = np.minimum(seg, total - 1)
     tau = t[None, :] - (t_end.take(seg) - t_seg.take(seg))
     tc = t_const.take(seg)
