@@ -17,22 +17,14 @@ import time
 
 import numpy as np
 
-from giveway.bench.scene import SyntheticScene
-from giveway.runtime.node import GC_YOUNG_THRESHOLD
-from giveway.runtime.params import load_params
+from giveway.bench.cores import core_bench
+from giveway.runtime.node import settle_gc
 from giveway.schemas import decode_envelope, encode, v1, v2
 from giveway.services.fsm import core as fsm_core
 from giveway.services.fsm.node import behavior_message, decision_from_message
-from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_PARAMS
-from giveway.services.fsm.params import FsmParams
-from giveway.services.prediction.core import Predictor, build_graph
-from giveway.services.prediction.params import DEFAULT_PARAMS as PREDICTION_PARAMS
-from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
-from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_PARAMS
-from giveway.services.yield_decider.params import DeciderParams
 
 # (hop or stage, step): in pipeline order; "compute" rows are the cores, the rest overhead
 STEPS = (
@@ -52,18 +44,12 @@ STEPS = (
 
 
 def measure(n: int, cycles: int) -> dict[tuple[str, str], list[float]]:
-    scene = SyntheticScene(n)
-    lanes, stops = scene.map_messages()
-    route = scene.route(0.0)
-    pp = load_params(PredictionParams, PREDICTION_PARAMS)
-    dp = load_params(DeciderParams, DECIDER_PARAMS)
-    fp = load_params(FsmParams, FSM_PARAMS)
-    predictor = Predictor(pp, build_graph(lanes, stops, pp))
+    bench = core_bench(n)
+    scene, lanes, stops, route = bench.scene, bench.lanes, bench.stop_lines, bench.route
+    dp, fp, predictor = bench.decider, bench.fsm, bench.predictor
     d_state, f_state = DeciderState(), fsm_core.FsmState()
-    gc.collect()
-    gc.freeze()
     threshold = gc.get_threshold()
-    gc.set_threshold(GC_YOUNG_THRESHOLD, *threshold[1:])
+    settle_gc()
     times: dict[tuple[str, str], list[float]] = {s: [] for s in STEPS}
     clock = {"at": 0.0, "measured": False}
 

@@ -10,11 +10,8 @@ import time
 
 import numpy as np
 
-from giveway.bench.scene import SyntheticScene
-from giveway.runtime.params import load_params
+from giveway.bench.cores import core_bench
 from giveway.schemas import decode, encode, v1, v2
-from giveway.services.prediction.core import Predictor, build_graph
-from giveway.services.prediction.params import DEFAULT_PARAMS, PredictionParams
 from giveway.services.prediction.wire import to_message, to_v1_message
 
 
@@ -36,10 +33,8 @@ def main() -> None:
     head = ("agents", "modes", "ver", "bytes", "build", "encode", "decode", "total")
     print(" ".join(f"{h:>7}" for h in head), " [ms, p50]")
     for n in (int(a) for a in args.agents.split(",")):
-        scene = SyntheticScene(n)
-        lanes, stops = scene.map_messages()
-        params = load_params(PredictionParams, DEFAULT_PARAMS)
-        predictor = Predictor(params, build_graph(lanes, stops, params))
+        bench = core_bench(n)
+        scene, predictor = bench.scene, bench.predictor
         for k in range(4):  # a few cycles: tracks and their modes settle
             objects = scene.objects(0.1 * k)
             result = predictor.step(objects.objects, objects.stamp)

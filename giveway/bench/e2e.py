@@ -20,23 +20,15 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from giveway.bench.cores import core_bench
 from giveway.bench.floor import HOPS, measure_floor
 from giveway.bench.pipeline import run_pipeline, start_stack
-from giveway.bench.scene import SyntheticScene
-from giveway.runtime.params import load_params
 from giveway.services.fsm import core as fsm_core
 from giveway.services.fsm.node import decision_from_message
-from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_PARAMS
-from giveway.services.fsm.params import FsmParams
-from giveway.services.prediction import core as prediction_core
-from giveway.services.prediction.params import DEFAULT_PARAMS as PREDICTION_PARAMS
-from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider import reference as decider_reference
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
-from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_PARAMS
-from giveway.services.yield_decider.params import DeciderParams
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,13 +90,9 @@ def run(args: argparse.Namespace) -> int:
 
 def measure_compute(n: int, cycles: int = 30) -> tuple[dict[str, dict[str, float]], float, bool]:
     """p50/p99 ms of each core on ``cycles`` consecutive frames, and the decider reference ratio."""
-    scene = SyntheticScene(n)
-    lanes, stop_lines = scene.map_messages()
-    route = scene.route(0.0)
-    pp = load_params(PredictionParams, PREDICTION_PARAMS)
-    dp = load_params(DeciderParams, DECIDER_PARAMS)
-    fp = load_params(FsmParams, FSM_PARAMS)
-    predictor = prediction_core.Predictor(pp, prediction_core.build_graph(lanes, stop_lines, pp))
+    bench = core_bench(n)
+    scene, lanes, stop_lines, route = bench.scene, bench.lanes, bench.stop_lines, bench.route
+    dp, fp, predictor = bench.decider, bench.fsm, bench.predictor
     times: dict[str, list[float]] = {"prediction": [], "decider": [], "fsm": []}
     reference_ms: list[float] = []
     identical = True

@@ -38,6 +38,17 @@ LIVELINESS_POLL_S = 1.0
 GC_YOUNG_THRESHOLD = 20_000
 
 
+def settle_gc() -> None:
+    """Exempt everything alive now from the cyclic garbage collector's later passes. Each
+    full pass otherwise walks all long-lived state again, a 20-40 ms pause inside some
+    cycle's answer every few cycles (the e2e p99). Collects first, so no garbage is
+    exempted; what is exempted is still freed by reference counting when dropped. Also
+    spaces young collections out (GC_YOUNG_THRESHOLD)."""
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
+
+
 def _initial_seq() -> int:
     # Milliseconds since the epoch: a restarted producer continues above its old
     # sequence numbers, so consumers can reject duplicates and reordering by seq alone.
@@ -367,15 +378,8 @@ class Node:
         self.every(LIVELINESS_POLL_S, poll)
 
     def settle(self) -> None:
-        """Exempt everything alive now from the cyclic garbage collector's later passes:
-        call once long-lived state (modules, a map, a route) is in place. Each full pass
-        otherwise walks all of it again, a 20-40 ms pause inside some cycle's answer every
-        few cycles (the e2e p99). Collects first, so no garbage is exempted; what is exempted
-        is still freed by reference counting when dropped. Also spaces young collections
-        out (GC_YOUNG_THRESHOLD)."""
-        gc.collect()
-        gc.freeze()
-        gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
+        """``settle_gc``: call once long-lived state (modules, a map, a route) is in place."""
+        settle_gc()
 
     @property
     def stopping(self) -> bool:

@@ -1,6 +1,6 @@
-"""The per-cycle messages assembled from bulk checks (PredictedObjects v2, the decision's
-verdicts) equal what full validation gives, on the benchmark's own scene; and the bench
-reads an answer's source_seq without decoding the message."""
+"""The per-cycle messages equal what full validation gives, on the benchmark's own scene
+(PredictedObjects v2 is assembled from bulk checks; a verdict the schema refuses still
+raises its error); and the bench reads an answer's source_seq without decoding the message."""
 
 import math
 
@@ -8,13 +8,9 @@ import msgpack
 import pytest
 from pydantic import ValidationError
 
+from giveway.bench.cores import core_bench
 from giveway.bench.pipeline import source_seq_of
-from giveway.bench.scene import SyntheticScene
-from giveway.runtime.params import load_params
 from giveway.schemas import encode, v1, v2
-from giveway.services.prediction.core import Predictor, build_graph
-from giveway.services.prediction.params import DEFAULT_PARAMS as PREDICTION_PARAMS
-from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider.decision import (
@@ -24,24 +20,19 @@ from giveway.services.yield_decider.decision import (
     PathResult,
     _verdict,
 )
-from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_PARAMS
-from giveway.services.yield_decider.params import DeciderParams
 
 
 @pytest.fixture(scope="module")
 def cycles():
-    scene = SyntheticScene(60)
-    lanes, stops = scene.map_messages()
-    pp = load_params(PredictionParams, PREDICTION_PARAMS)
-    dp = load_params(DeciderParams, DECIDER_PARAMS)
-    predictor = Predictor(pp, build_graph(lanes, stops, pp))
+    bench = core_bench(60)
+    scene, predictor = bench.scene, bench.predictor
     state, out = DeciderState(), []
     for k in range(8):
         stamp = 0.1 * k
         objects = scene.objects(stamp)
         predicted = to_message(predictor.step(objects.objects, stamp), objects.objects, stamp=stamp, source_seq=k)
-        inputs = DeciderInputs(predicted, scene.ego(stamp), scene.route(0.0), stops, lanes)
-        decision, state = decider_core.decide(inputs, state, dp, stamp)
+        inputs = DeciderInputs(predicted, scene.ego(stamp), bench.route, bench.stop_lines, bench.lanes)
+        decision, state = decider_core.decide(inputs, state, bench.decider, stamp)
         out.append((predicted, decision))
     return out
 
