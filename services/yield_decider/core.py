@@ -22,6 +22,7 @@ from giveway.services.yield_decider.decision import (
     Path,
     PathResult,
     RouteFrame,
+    closing_time,
     decide_with,
 )
 from giveway.services.yield_decider.params import DeciderParams
@@ -271,10 +272,9 @@ def check_paths(
     ttc = np.abs(lag)
     # an agent driving ego's way is followed or follows: a following gap, not a crossing one
     follows = cos_d[box] > params.follow_heading_cos
-    closing = np.maximum(speed[path_of] - ego.speed[c0:c1][n[box]], 0.0)
     after = np.where(
         follows,
-        params.follow_time_threshold + closing**2 / (2.0 * params.follower_deceleration * np.maximum(speed[path_of], 0.1)),
+        params.follow_time_threshold + closing_time(speed[path_of], ego.speed[c0:c1][n[box]], params),
         params.time_threshold,
     )
     before = np.where(follows, params.follow_time_threshold, params.lead_time_threshold)

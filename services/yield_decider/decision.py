@@ -333,6 +333,16 @@ class LanePolyline:
         self.seg_len = np.sqrt(self.len2)
         self.seg_yaw = np.arctan2(self.aby, self.abx)
 
+    def along(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x, y [m] and segment yaw [rad] at arc lengths ``s`` (any shape); past the end of
+        the line it carries on straight."""
+        seg = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.line) - 2)
+        yaw = self.seg_yaw[seg]
+        over = np.maximum(s - self.s[-1], 0.0)
+        x = np.interp(s, self.s, self.line[:, 0]) + over * np.cos(yaw)
+        y = np.interp(s, self.s, self.line[:, 1]) + over * np.sin(yaw)
+        return x, y, yaw
+
     def arc_length(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Arc length [m] of the foot points of points ``x, y`` (as ``geometry.project``),
         without rebuilding the segments for every call."""
@@ -525,15 +535,7 @@ def _corridor(obj: PredictedObject, index: "MapIndex", params: DeciderParams) ->
     line = index.polyline(tuple(max(modes, key=lambda m: m.probability).lane_ids)) if modes else None
     if line is None:
         return np.column_stack((o.x + ahead * math.cos(o.yaw), o.y + ahead * math.sin(o.yaw)))
-    s = float(line.arc_length(np.array([o.x]), np.array([o.y]))[0]) + ahead
-    inside = s <= line.s[-1]
-    x = np.interp(s[inside], line.s, line.line[:, 0])
-    y = np.interp(s[inside], line.s, line.line[:, 1])
-    # past the end of the known lanes: carry on straight
-    over = s[~inside] - line.s[-1]
-    yaw = float(line.seg_yaw[-1])
-    x = np.concatenate((x, line.line[-1, 0] + over * math.cos(yaw)))
-    y = np.concatenate((y, line.line[-1, 1] + over * math.sin(yaw)))
+    x, y, _ = line.along(float(line.arc_length(np.array([o.x]), np.array([o.y]))[0]) + ahead)
     return np.column_stack((x, y))
 
 
@@ -550,15 +552,8 @@ def _repredict(
     times = np.arange(n) * params.reprediction_step
     polyline = index.polyline(lane_ids)
     if polyline is not None:
-        line, sl = polyline.line, polyline.s
         x0, y0 = np.array([o.x for o in objs]), np.array([o.y for o in objs])
-        s = polyline.arc_length(x0, y0)[:, None] + speed * times
-        seg = np.clip(np.searchsorted(sl, s, side="right") - 1, 0, len(line) - 2)
-        yaw = polyline.seg_yaw[seg]
-        # past the end of the known lanes: carry on straight
-        over = np.maximum(s - sl[-1], 0.0)
-        x = np.interp(s, sl, line[:, 0]) + over * np.cos(yaw)
-        y = np.interp(s, sl, line[:, 1]) + over * np.sin(yaw)
+        x, y, yaw = polyline.along(polyline.arc_length(x0, y0)[:, None] + speed * times)
     else:
         heading = np.array([o.yaw for o in objs])[:, None]
         x = np.array([o.x for o in objs])[:, None] + speed * times * np.cos(heading)
@@ -650,6 +645,14 @@ def _wrap(preds: PredictedObjects, variant, leader: Leader | None) -> YieldDecis
         decision=variant,
         leader=leader,
     )
+
+
+def closing_time(agent_speed, ego_speed, params: DeciderParams):
+    """[s] what the following window after ego grows by for an agent at ``agent_speed``
+    where ego will be at ``ego_speed`` (floats or arrays): the gap it uses up braking at
+    ``follower_deceleration`` to ego's speed, (v_agent - v_ego)² / (2 b v_agent)."""
+    closing = np.maximum(agent_speed - ego_speed, 0.0)
+    return closing**2 / (2.0 * params.follower_deceleration * np.maximum(agent_speed, 0.1))
 
 
 def _finite(x: float | None) -> float | None:

@@ -18,6 +18,7 @@ from giveway.services.yield_decider.decision import (
     Path,
     PathResult,
     RouteFrame,
+    closing_time,
     decide_with,
     point_list,
 )
@@ -158,9 +159,8 @@ def check_paths(
                 lag = t - arrival[k]  # > 0: the agent gets there after ego
                 ttc = abs(lag)
                 if cos_d > params.follow_heading_cos:
-                    closing = max(path.speed - ego_speed[k], 0.0)
                     before = params.follow_time_threshold
-                    after = before + closing**2 / (2.0 * params.follower_deceleration * max(path.speed, 0.1))
+                    after = before + float(closing_time(path.speed, ego_speed[k], params))
                 else:
                     after, before = params.time_threshold, params.lead_time_threshold
                 if -before < lag < after:
