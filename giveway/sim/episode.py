@@ -192,6 +192,9 @@ class Perception:
                 yaw += self.rng.gauss(0.0, n.heading_sigma)
             if n.speed_sigma:
                 v = max(0.0, v + self.rng.gauss(0.0, n.speed_sigma))
+            signal = None
+            if not (n.signal_miss_probability and self.rng.random() < n.signal_miss_probability):
+                signal = turn_signal(traci.vehicle.getSignals(vid))
             objs.append(
                 TrackedObject(
                     track_id=tid,
@@ -203,12 +206,21 @@ class Perception:
                     length=min(length, 30.0),
                     height=min(height, 6.0),
                     object_class=cls,
+                    turn_signal=signal,
                 )
             )
         self.queue.append(ObjectList(stamp=stamp, objects=objs))
         if len(self.queue) > self.delay_steps:
             return self.queue.popleft()
         return None
+
+
+def turn_signal(bits: int) -> str:
+    """SUMO's signal bits (TraCI: 1 right indicator, 2 left, 4 hazard lights) as perceived."""
+    right, left = bool(bits & 1), bool(bits & 2)
+    if bits & 4 or (right and left):
+        return "hazard"
+    return "right" if right else "left" if left else "off"
 
 
 def center_pose(

@@ -98,6 +98,12 @@ class NoiseProfile(_Frozen):
     miss_probability: float = Field(
         0.0, ge=0.0, le=1.0, description="chance an object is dropped from one ObjectList"
     )
+    signal_miss_probability: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="chance an object's turn signal is not read in one ObjectList (sent as unknown)",
+    )
     range: float | None = Field(
         None, gt=0.0, description="[m] field of view; None: bridge.fov_range"
     )

@@ -31,6 +31,7 @@ noise:
     heading_sigma: 0.03
     speed_sigma: 0.3
     miss_probability: 0.05
+    signal_miss_probability: 0.2   # indicators are read less reliably than boxes
     range: 100.0
     latency: 0.1
   harsh:
@@ -38,5 +39,6 @@ noise:
     heading_sigma: 0.1
     speed_sigma: 1.0
     miss_probability: 0.2
+    signal_miss_probability: 0.5
     range: 60.0
     latency: 0.3

@@ -17,7 +17,7 @@ from giveway.schemas.v1.decision import (
 from giveway.schemas.v1.diagnostics import Diagnostics, Rejection
 from giveway.schemas.v1.ego import EgoRoute, EgoState
 from giveway.schemas.v1.map import Lane, MapLanes, StopLine, StopLineKind, StopLines, same_map
-from giveway.schemas.v1.objects import ObjectClass, ObjectList, TrackedObject
+from giveway.schemas.v1.objects import ObjectClass, ObjectList, TrackedObject, TurnSignal
 from giveway.schemas.v1.prediction import Mode, ModeKind, PredictedObject, PredictedObjects
 from giveway.schemas.v1.queries import NearestLaneReply, NearestLaneRequest, RouteRequest
 
@@ -52,6 +52,7 @@ __all__ = [
     "StopLineKind",
     "StopLines",
     "TrackedObject",
+    "TurnSignal",
     "Verdict",
     "Yield",
     "YieldDecision",

@@ -1,4 +1,7 @@
-"""Perceived agents A_1..A_I (paper section 3: x, y, z, yaw, v, w, h)."""
+"""Perceived agents A_1..A_I (paper section 3: x, y, z, yaw, v, w, h).
+
+Minor version 1 adds ``turn_signal``: the direction indicator as perception reads it,
+None where it was not read (older producers, occluded lamps)."""
 
 from typing import Annotated, Literal
 
@@ -7,6 +10,8 @@ from pydantic import Field
 from giveway.schemas.v1.common import MAX_AGENTS, Message, Meters, Radians, Seconds
 
 ObjectClass = Literal["car", "truck", "bus", "motorcycle", "bicycle", "pedestrian", "unknown"]
+# "hazard": both indicators flashing, which says nothing about a turn.
+TurnSignal = Literal["off", "left", "right", "hazard"]
 
 
 class TrackedObject(Message):
@@ -20,6 +25,7 @@ class TrackedObject(Message):
     length: Annotated[float, Field(gt=0.0, le=30.0, allow_inf_nan=False, description="[m]")]
     height: Annotated[float, Field(gt=0.0, le=6.0, allow_inf_nan=False, description="[m]")] = 1.5
     object_class: ObjectClass = "car"
+    turn_signal: TurnSignal | None = None  # since v1.1
 
 
 class ObjectList(Message):

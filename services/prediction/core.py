@@ -34,8 +34,9 @@ from numpy.typing import NDArray
 
 from giveway.geometry import wrap_angle
 from giveway.schemas.v1 import MapLanes, StopLines, TrackedObject
-from giveway.services.prediction.lanes import Association, Hypothesis, LaneGraph
+from giveway.services.prediction.lanes import Association, Hypothesis, LaneGraph, wrap_moderate_angle
 from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.signals import SIDE, SignalEvidence
 
 Array = NDArray[np.float64]
 
@@ -50,16 +51,6 @@ def _scaled_square(a: Array, scale: float) -> Array:
     a /= scale
     a *= a
     return a
-
-
-def _wrap_path_angle(angle: Array) -> Array:
-    """wrap_angle for angles of moderate size (path yaws, differences of wrapped angles):
-    floor instead of the float remainder, several times faster on the cycle's arrays."""
-    turns = angle + np.pi
-    turns /= 2.0 * np.pi
-    np.floor(turns, out=turns)
-    turns *= 2.0 * np.pi
-    return angle - turns
 
 
 HypKey = tuple[str, tuple[int, ...]]
@@ -170,7 +161,8 @@ class PathTables:
     """Every hypothesis met so far laid side by side in one table, so that a cycle's modes are
     index arrays into it instead of a fresh concatenation of their paths. Per row: the
     Hypothesis.table columns, the arc length on the common axis, and what the pose fit and
-    the trajectories need of the segment to the next row (fixed, so computed once)."""
+    the trajectories need of the segment to the next row (fixed, so computed once); per
+    path, its speed profile's segments (profile_segments), side by side too."""
 
     def __init__(self, comfort_decel: float) -> None:
         self.comfort_decel = comfort_decel
@@ -178,6 +170,11 @@ class PathTables:
         self.table = np.zeros((0, 5))
         self.speed_bound = np.zeros(0)
         self.slowest_ahead = np.zeros(0)  # the least target speed at or after each point [m/s]
+        # The trajectories' speed profile walks these instead of the rows (see profile_segments).
+        self.profile = np.zeros((0, 5))  # per profile segment: see profile_segments
+        self.profile_end = np.zeros(0)  # [m] each profile segment's end on the common axis
+        self.profile_segment = np.zeros(0, np.int64)  # per row: the profile segment its segment is in
+        self.profile_last = np.zeros(0, np.int64)  # per row: its path's last profile segment
         self.first = np.zeros(0, np.int64)
         self.count = np.zeros(0, np.int64)
         self.length = np.zeros(0)
@@ -211,10 +208,24 @@ class PathTables:
         self.length = np.concatenate((self.length, length))
         self.stop_s = np.concatenate((self.stop_s, [h.stop_s for h in hyps]))
         self.base = np.concatenate((self.base, base))
-        self.speed_bound = np.concatenate([self.speed_bound, *map(self._speed_bound, tables)])
+        bounds = list(map(self._speed_bound, tables))
+        self.speed_bound = np.concatenate([self.speed_bound, *bounds])
         self.slowest_ahead = np.concatenate(
             [self.slowest_ahead, *(np.minimum.accumulate(t[::-1, 4])[::-1] for t in tables)]
         )
+        profiles, of_row = zip(
+            *(profile_segments(t, b, self.comfort_decel) for t, b in zip(tables, bounds, strict=True)),
+            strict=True,
+        )
+        n_profile = np.fromiter(map(len, profiles), np.int64, len(profiles))
+        offset = len(self.profile) + np.cumsum(n_profile) - n_profile
+        profile = np.concatenate(profiles)
+        self.profile = np.concatenate((self.profile, profile))
+        self.profile_end = np.concatenate((self.profile_end, profile[:, 1] + base.repeat(n_profile)))
+        self.profile_segment = np.concatenate(
+            (self.profile_segment, *(o + k for o, k in zip(of_row, offset.tolist(), strict=True)))
+        )
+        self.profile_last = np.concatenate((self.profile_last, (offset + n_profile - 1).repeat(count)))
         self._derive()
 
     def _speed_bound(self, table: Array) -> Array:
@@ -249,10 +260,10 @@ class PathTables:
             self.wraps = np.repeat(np.maximum.reduceat(yaw, self.first) >= np.pi, self.count)
         else:
             self.wraps = np.zeros(0, bool)
-        # What trajectories interpolate over the common axis: x + iy (one np.interp for both)
-        # and the shifted yaws.
-        self.xy = table[:, 1] + 1j * table[:, 2]
-        self.knots_yaw = yaw
+        # What trajectories interpolate over the common axis, both in one complex np.interp:
+        # the row index (its fraction places the point on the row's segment) and the shifted
+        # yaw.
+        self.knots = np.arange(n) + 1j * yaw
 
     def batch(
         self, sets: "HypothesisSets", variants: list[int], rows: NDArray[np.int64], s0: Array
@@ -268,6 +279,26 @@ class PathTables:
             s0,
             self.base[rows],
         )
+
+
+def profile_segments(table: Array, bound: Array, decel: float) -> tuple[Array, NDArray[np.int64]]:
+    """A path's rows merged into the segments of its speed profile, and the one each row's
+    segment (to the next row) lies in (the last row: the last one). Per segment: s [m] at its start and end, its
+    speed bound B [m^2/s^2], and the bound's speed sqrt(B - 2 decel s) [m/s] at its start and
+    end. Between rows the profile is min(v0, sqrt(B - 2 decel s)) with B the next row's bound;
+    ``bound`` (PathTables' speed_bound of the path) is a running minimum from the back, so it
+    stays the same over the runs of rows that bind nothing (straights, the approach to a
+    curve) and their segments merge into one with the same formula."""
+    n = len(table)
+    knot = np.ones(n, bool)  # a row where the bound of the segment ending there changes
+    knot[1:-1] = bound[1:-1] != bound[2:]
+    rows = knot.nonzero()[0]
+    start, end, b = table[rows[:-1], 0], table[rows[1:], 0], bound[rows[1:]]
+    # B - 2 decel s >= the target speed squared of the row B comes from: >= 0 but for rounding
+    v_start = np.sqrt(np.maximum(b - 2.0 * decel * start, 0.0))
+    v_end = np.sqrt(np.maximum(b - 2.0 * decel * end, 0.0))
+    of_row = np.minimum(np.cumsum(knot) - 1, len(rows) - 2)
+    return np.column_stack((start, end, b, v_start, v_end)), of_row
 
 
 def _compatible(old: HypKey, new: HypKey) -> bool:
@@ -645,6 +676,12 @@ class Predictor:
         self._paths = PathTables(self.params.comfort_decel)
         self.sets = HypothesisSets(graph, self.params, self._paths)
         self._remaps = _Remaps(self.sets.keysets)
+        p = self.params
+        self._signals = (
+            SignalEvidence(graph, p.forward_heading, p.signal_lookahead, p.signal_mismatch)
+            if graph is not None and p.signal_mismatch < 1.0
+            else None
+        )
 
     @property
     def tracks(self) -> TrackView:
@@ -679,7 +716,10 @@ class Predictor:
         keysets = np.full(len(ids), -1, np.int64)  # -1: no particles (constant velocity)
         if L:
             var, sl = vid[at], slots[at]
-            fin, batch = self._filter_input(at, var, sl, assoc_s, first, x, y, yaw, v, a_obs, seen, dt, draws)
+            signals = [SIDE.get(objects[valid[k]].turn_signal, 0) for k in at.tolist()]
+            fin, batch = self._filter_input(
+                at, var, sl, assoc_s, first, x, y, yaw, v, a_obs, seen, dt, draws, signals
+            )
             out = self.filter(fin, draws)
             bad += self._lane_predictions(results, at, fin, out, batch, ids, valid)
             keysets[at] = self.sets.keyset.data[var]
@@ -871,8 +911,10 @@ class Predictor:
         seen: NDArray[np.bool_],
         dt: Array,
         draws: Draws,
+        signals: list[int],
     ) -> tuple[FilterInput, PathBatch]:
-        """``at``: the lane agents; ``vid``, ``slots``: their variants and track slots."""
+        """``at``: the lane agents; ``vid``, ``slots``: their variants and track slots;
+        ``signals``: their indicators' sides (SIDE, 0: no evidence)."""
         p = self.params
         sets = self.sets
         L = len(at)
@@ -893,6 +935,8 @@ class Predictor:
         batch.cell, batch.pos = cell, pos
         lik = np.zeros(L * H)
         lik[cell] = np.exp(-0.5 * (dist / p.sigma_pose) ** 2 - 0.5 * (dyaw / p.sigma_heading) ** 2)
+        if self._signals is not None and any(signals):
+            lik[cell] *= self._signals.factors(list(map(sets.hyps.__getitem__, batch.variants)), batch.s0, signals)
         # Drivers keep their speed unless a curve, a lower limit or a line ahead makes them slow.
         v_exp = np.zeros(L * H)
         v_exp[cell] = np.minimum(self.expected_speeds(batch), np.maximum(v[agents], 0.0))
@@ -1010,7 +1054,7 @@ class Predictor:
         # to their line instead.
         dist = batch.stop_s - batch.s0
         going = ~np.isfinite(dist)
-        s, vel[...] = profiled_motion(batch, v0, t, going, p.comfort_decel)
+        s = profiled_motion(batch, v0, t, p.time_step, going, vel)
         far = s[:, -1].copy()  # s never decreases along a mode
         stops = (~going).nonzero()[0]
         if len(stops):
@@ -1036,88 +1080,116 @@ class Predictor:
         # [0, length], so the query stays on the mode's own path.
         s += batch.base[:, None]
         q = s.ravel()
-        # np.interp's search is fast on queries sorted within each mode (unlike searchsorted's);
-        # x and y as one complex interpolation, yaw as another.
+        # np.interp's search is fast on queries sorted within each mode (unlike searchsorted's).
         paths = batch.paths
         rows = out.reshape(-1, 5)
-        xy = np.interp(q, paths.gs, paths.xy)
-        rows[:, 1], rows[:, 2] = xy.real, xy.imag
-        rows[:, 3] = np.interp(q, paths.gs, paths.knots_yaw)
+        knot = np.interp(q, paths.gs, paths.knots)
+        row = knot.real.astype(np.int64)  # the index is >= 0: truncating floors it
+        frac = knot.real - row
+        x, y, dx, dy, _ = paths.segments.take(row, axis=0).T
+        np.multiply(frac, dx, out=rows[:, 1])
+        rows[:, 1] += x
+        np.multiply(frac, dy, out=rows[:, 2])
+        rows[:, 2] += y
+        rows[:, 3] = knot.imag
         wrap = paths.wraps.take(batch.first).nonzero()[0]
         if len(wrap):
-            out[wrap, :, 3] = _wrap_path_angle(out[wrap, :, 3])
+            out[wrap, :, 3] = wrap_moderate_angle(out[wrap, :, 3])
         return out
 
 
 def profiled_motion(
-    batch: PathBatch, v0: Array, t: Array, going: NDArray[np.bool_], decel: float
-) -> tuple[Array, Array]:
-    """Arc length [m] and speed [m/s] of each mode at the times ``t`` for a driver who keeps
-    ``v0`` except where the path's speed bound makes it brake at ``decel`` (to a curve or a
+    batch: PathBatch, v0: Array, t: Array, step: float, going: NDArray[np.bool_], vel: Array
+) -> Array:
+    """Arc length [m] of each mode at the times ``t`` (k ``step`` [s], k = 0, 1, ...), and
+    its speed [m/s] written into ``vel`` (modes, points), for a driver who keeps ``v0`` except
+    where the path's speed bound makes it brake at the paths' comfort_decel (to a curve or a
     lower limit ahead), and takes its speed back once past them. Only the modes ``going``
     follow the profile; the others keep ``v0`` (the caller gives them their own).
+    ``batch.row`` must be the pose fit's.
 
-    Within a segment of the path table the bound is sqrt(B - 2 decel s) with B the next
-    row's speed bound, so each segment is an exact constant-speed part followed by an
-    exact braking part; the times at the segment ends then place every query."""
-    s = batch.s0[:, None] + v0[:, None] * t[None, :]
-    vel = np.repeat(v0[:, None], len(t), axis=1)
+    Within a profile segment (PathTables.profile) the bound is sqrt(B - 2 decel s), so each
+    segment is an exact constant-speed part followed by an exact braking part; the times at
+    the segment ends then place every query."""
     paths = batch.paths
+    decel = paths.comfort_decel
     # a driver no faster than every target speed ahead never brakes
-    row = batch.row if batch.row is not None else batch.first
+    row = batch.row
     ahead = row + (paths.columns[0].take(row) < batch.s0)
-    idx = (going & (v0 > 1e-3) & (v0 > paths.slowest_ahead.take(ahead))).nonzero()[0]
-    if not len(idx):
-        return s, vel
-    # the segments from the pose fit's on (those before it take no time) up to the one the
-    # mode reaches at its own speed within the horizon (braking only shortens that)
-    last = batch.first[idx] + batch.count[idx] - 1
-    first = np.minimum(row[idx], last - 1)
-    reach = batch.base[idx] + batch.s0[idx] + v0[idx] * float(t[-1])
-    nseg = np.minimum(np.searchsorted(paths.gs, reach, side="left"), last) - first
-    np.maximum(nseg, 1, out=nseg)
-    total = int(nseg.sum())
-    owner = np.repeat(np.arange(len(idx)), nseg)
-    seg_start = np.cumsum(nseg) - nseg
-    seg_row = np.arange(total) - np.repeat(seg_start, nseg) + np.repeat(first, nseg)
-    s_col = paths.columns[0]
-    s0 = batch.s0[idx][owner]
-    sa = np.maximum(s_col.take(seg_row), s0)
-    sb = np.maximum(s_col.take(seg_row + 1), s0)
-    bound = paths.speed_bound.take(seg_row + 1)
-    u = v0[idx][owner]
-    two_b = 2.0 * decel
-    # the constant-speed part ends where the bound falls to u
-    c_end = np.minimum(np.maximum((bound - u * u) / two_b, sa), sb)
+    profiled = going & (v0 > 1e-3) & (v0 > paths.slowest_ahead.take(ahead))
+    idx, kept = profiled.nonzero()[0], (~profiled).nonzero()[0]
+    M, T = len(idx), len(t)
+    s = np.empty((len(v0), T))
+    s[kept] = batch.s0.take(kept)[:, None] + v0.take(kept)[:, None] * t
+    vel[kept] = v0.take(kept)[:, None]
+    if not M:
+        return s
+    # The profile segments from the one holding the mode's s0 up to the one it reaches at
+    # its own speed within the horizon (braking only shortens that), and after them one that
+    # stands for the path's end.
+    row = row.take(idx)
+    first, last = paths.profile_segment.take(row), paths.profile_last.take(row)
+    s0, u0 = batch.s0.take(idx), v0.take(idx)
+    reach = batch.base.take(idx) + s0 + u0 * float(t[-1])
+    n = np.minimum(paths.profile_end.searchsorted(reach, side="left"), last) - first + 2
+    total = int(n.sum())
+    seg_start = np.cumsum(n) - n
+    end = seg_start + n - 1
+    sa, sb, bound, v_start, v_end = paths.profile.take(
+        np.arange(total) + (first - seg_start).repeat(n), axis=0, mode="clip"
+    ).T
+    # each mode starts within its first segment (the later ones start beyond its s0)
+    sa[seg_start] = s0
+    v_start[seg_start] = np.sqrt(np.maximum(bound[seg_start] - 2.0 * decel * s0, 0.0))
+    u = u0.repeat(n)
+    # The constant-speed part ends where the bound falls to u, so braking starts at u, or at
+    # once (at the bound's speed) in a segment entered above it; none where u stays under.
+    c_end = np.minimum(np.maximum((bound - u * u) / (2.0 * decel), sa), sb)
     t_const = (c_end - sa) / u
-    v_brake = np.sqrt(np.maximum(bound - two_b * c_end, 0.0))
-    v_end = np.sqrt(np.maximum(bound - two_b * sb, 0.0))
-    t_seg = t_const + (v_brake - v_end) / decel
+    v_brake = np.minimum(np.maximum(u, v_end), v_start)
+    t_seg = (v_brake - v_end) / decel
+    t_seg += t_const
     t_end = np.cumsum(t_seg)
-    t_end -= np.repeat(t_end[seg_start] - t_seg[seg_start], nseg)
-    # one sorted axis for all modes: mode k's times offset by k (horizon + 1)
-    span = float(t[-1]) + 1.0
-    axis = np.minimum(t_end, span - 0.5) + owner * span
-    q = t[None, :] + (np.arange(len(idx)) * span)[:, None]
-    seg = np.searchsorted(axis, q, side="right")
-    past = seg >= (seg_start + nseg)[:, None]  # beyond the path's end
-    seg = np.minimum(seg, total - 1)
-    tau = t[None, :] - (t_end.take(seg) - t_seg.take(seg))
-    tc = t_const.take(seg)
-    uu = u.take(seg)
-    braking = tau > tc + 1e-9  # the tolerance absorbs the rounding of the start times
-    v_q = np.where(braking, np.maximum(v_brake.take(seg) - decel * (tau - tc), v_end.take(seg)), uu)
-    s_q = np.where(
-        braking,
-        (bound.take(seg) - v_q * v_q) / two_b,
-        sa.take(seg) + uu * np.minimum(tau, tc),
-    )
-    s_q = np.minimum(s_q, sb.take(seg))
-    end = batch.length[idx][:, None]
-    s_q = np.where(past, end, s_q)
-    v_q = np.where(past, 0.0, v_q)
-    s[idx], vel[idx] = s_q, v_q
-    return s, vel
+    t_end -= np.repeat(t_end[seg_start] - t_seg[seg_start], n)
+    t_start = t_end - t_seg
+    t_brake = t_start + t_const
+    # Each segment in two pieces, on each of which s = a + (w - c t) t and the speed is
+    # w - 2 c t: at u until t_brake (c = 0, s = sa + u (t - t_start)), then braking from
+    # v_brake (c = decel / 2, s following from the bound). The path's end: s = length,
+    # standing (its constant-speed piece).
+    length = batch.length.take(idx)
+    piece = np.empty((total, 2, 2))  # a, w
+    const, brake = piece[:, 0], piece[:, 1]
+    np.subtract(sa, u * t_start, out=const[:, 0])
+    const[:, 1] = u
+    v_lin = v_brake + decel * t_brake
+    np.subtract(bound, v_lin * v_lin, out=brake[:, 0])
+    brake[:, 0] /= 2.0 * decel
+    brake[:, 1] = v_lin
+    piece[end, 0, 0], piece[end, 0, 1] = length, 0.0
+    # Each query's piece: the queries before a piece's end and after the previous one's, the
+    # path's end taking the rest. The constant-speed piece runs on 1e-9 s past t_brake so that
+    # a query at a segment's start (t = 0 above all) keeps u whatever the times' rounding.
+    piece_end = np.empty((total, 2))
+    np.minimum(t_brake + 1e-9, t_end, out=piece_end[:, 0])
+    piece_end[:, 1] = t_end
+    piece_end /= step
+    ended = np.minimum(np.ceil(piece_end, out=piece_end), T).astype(np.int64).ravel()
+    ended[2 * end] = ended[2 * end + 1] = T
+    queries = np.empty_like(ended)
+    queries[0] = ended[0]
+    np.subtract(ended[1:], ended[:-1], out=queries[1:])
+    queries[2 * seg_start] = ended[2 * seg_start]  # each mode's count starts at its t = 0
+    at = np.arange(2 * total).repeat(queries).reshape(M, T)
+    a, w = piece.reshape(-1, 2).take(at, axis=0).transpose(2, 0, 1)
+    ct = (at & 1) * (0.5 * decel * t)  # the braking pieces are the odd ones
+    w -= ct
+    s_q = w * t
+    s_q += a
+    # rounding may overshoot a segment's end by a few ulps: harmless but at the path's end
+    s[idx] = np.minimum(s_q, length[:, None], out=s_q)
+    vel[idx] = w - ct
+    return s
 
 
 def stopping_decel(v0: Array, distance: Array, max_decel: float) -> Array:
@@ -1179,7 +1251,7 @@ def fit_pose(
     best = hits[hits.searchsorted(start)]
     k = seg[best]
     s = paths.columns[0][k] + t[best] * paths.ds[k]
-    dyaw = _wrap_path_angle(yaw - paths.yaw[k])
+    dyaw = wrap_moderate_angle(yaw - paths.yaw[k])
     return s, np.sqrt(d2[best]), dyaw, k
 
 

@@ -21,6 +21,16 @@ def _clip(a, lo, hi):
     return np.minimum(np.maximum(a, lo), hi)
 
 
+def wrap_moderate_angle(angle: Array) -> Array:
+    """wrap_angle for angles of moderate size (path yaws, differences of wrapped angles):
+    floor instead of the float remainder, several times faster on the cycle's arrays."""
+    turns = angle + np.pi
+    turns /= 2.0 * np.pi
+    np.floor(turns, out=turns)
+    turns *= 2.0 * np.pi
+    return angle - turns
+
+
 _OFFSET = 1 << 20  # grid indices shifted positive so (ix, iy) packs into one int64
 
 
@@ -221,7 +231,7 @@ class LaneGraph:
         px -= t * dx
         py -= t * dy
         dist2 = px * px + py * py
-        dyaw = wrap_angle(yaw.take(agent) - seg_yaw)
+        dyaw = wrap_moderate_angle(yaw.take(agent) - seg_yaw)  # both within [-pi, pi]
         ok = ((dist2 <= max_distance**2) & (np.abs(dyaw) <= max_heading)).nonzero()[0]
         # From here on, index arrays into ``ok`` are sorted and filtered, not the columns.
         dist = np.sqrt(dist2[ok])
@@ -252,6 +262,11 @@ class LaneGraph:
         k = min(k, len(s) - 2)
         yaw = np.arctan2(*np.diff(xy[: k + 2], axis=0)[:, ::-1].T)
         return float(np.sum(wrap_angle(np.diff(yaw)))) if len(yaw) > 1 else 0.0
+
+    def heading_change(self, lane: int) -> float:
+        """Signed heading change over the first ``branch_heading_distance`` of a lane [rad]
+        (left positive): how much it turns, as a branch or as a junction's turning lane."""
+        return float(self._branch_dyaw[lane])
 
     def branch_kinds(self, lane: int) -> dict[int, str]:
         """Kind of each successor of ``lane``: the straightest under the threshold is forward,

@@ -64,6 +64,16 @@ class PredictionParams(BaseModel):
     max_lat_accel: float = Field(
         2.5, gt=0.0, description="lateral acceleration that sets curve speeds [m/s^2]"
     )
+    signal_mismatch: float = Field(
+        0.1,
+        gt=0.0,
+        le=1.0,
+        description="likelihood factor per cycle of a mode whose next turn within "
+        "signal_lookahead goes the other way than the agent's indicator; 1 ignores indicators [-]",
+    )
+    signal_lookahead: float = Field(
+        40.0, ge=0.0, description="an indicator speaks of a turn starting this far ahead [m]"
+    )
     rejuvenation: float = Field(
         0.1, ge=0.0, le=1.0, description="share of particles re-drawn uniformly per cycle [-]"
     )

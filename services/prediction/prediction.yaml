@@ -23,6 +23,8 @@ max_accel: 3.0                 # [m/s^2]
 max_decel: 6.0                 # [m/s^2]
 comfort_decel: 2.0             # [m/s^2]
 max_lat_accel: 2.5             # [m/s^2]
+signal_mismatch: 0.1           # [-] an indicator against a mode's next turn: likelihood x 0.1 per cycle
+signal_lookahead: 40.0         # [m] indicators speak of the next turn, about 3 s ahead in town
 rejuvenation: 0.1              # [-]
 track_timeout: 2.0             # [s]
 max_yaw_rate: 0.8              # [rad/s]

@@ -132,11 +132,14 @@ def arrival_times(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Ego's time cost t_n to every route waypoint up to ``s_end`` if it went now, and its
     speed there: from its speed, accelerating at ``ego_acceleration`` up to each lane's
-    speed limit.
+    speed limit (at most ``ego_max_speed``), and braking at ``comfort_deceleration`` ahead
+    of a lower limit (a junction's turning lane) so as to be at it there.
 
     The paper's t_n = D / V holds for an ego at speed; from a stop it would be infinite, and
     any floor speed makes far waypoints too late and near ones too early, so a waiting ego
-    misjudges both the gaps it could take and the ones it must not."""
+    misjudges both the gaps it could take and the ones it must not. Kept at its approach
+    speed through the turn, ego at 12.5 m/s was due 2.4 s ahead of an oncoming car that it
+    then met 1 s ahead of, slowed to the turn's 8 m/s (left_turn episode 1015)."""
     out = np.full(len(frame.s), np.inf)
     speeds = np.zeros(len(frame.s))
     k0 = int(np.searchsorted(frame.s, s_ego, side="left"))
@@ -144,13 +147,22 @@ def arrival_times(
     if k0 >= len(frame.s):
         return out, speeds
     s = frame.s[k0:k1]
-    limit = [lanes[i].speed_limit if i in lanes else params.ego_max_speed for i in frame.lane_ids[k0:k1]]
-    a2 = 2.0 * params.ego_acceleration
+    cap = [
+        min(lanes[i].speed_limit if i in lanes else params.ego_max_speed, params.ego_max_speed)
+        for i in frame.lane_ids[k0:k1]
+    ]
+    a2, b2 = 2.0 * params.ego_acceleration, 2.0 * params.comfort_deceleration
+    # the fastest ego may be at each waypoint and still brake to every lower limit after it
+    envelope = list(cap)
+    for k in range(len(envelope) - 2, -1, -1):
+        envelope[k] = min(envelope[k], math.sqrt(envelope[k + 1] ** 2 + b2 * (s[k + 1] - s[k])))
     t, v, last = 0.0, max(speed, 0.0), s_ego
     times, vs = [], []
-    for sk, lim in zip(s.tolist(), limit, strict=True):
-        ds = sk - last
-        v_next = min(math.sqrt(v * v + a2 * ds), max(min(lim, params.ego_max_speed), v))
+    for sk, bound in zip(s.tolist(), envelope, strict=True):
+        ds = max(sk - last, 0.0)
+        # below the envelope ego accelerates up to it; above it (too fast for a limit ahead,
+        # or faster than ego_max_speed) it brakes comfortably
+        v_next = min(math.sqrt(v * v + a2 * ds), max(bound, math.sqrt(max(v * v - b2 * ds, 0.0))))
         if ds > 0.0:
             t += 2.0 * ds / max(v + v_next, 1e-6)
         times.append(t)
@@ -542,22 +554,28 @@ def _corridor(obj: PredictedObject, index: "MapIndex", params: DeciderParams) ->
 def _repredict(
     objs: Sequence[TrackedObject], lane_ids: tuple[str, ...], index: "MapIndex", params: DeciderParams
 ) -> list[np.ndarray]:
-    """The authors' rule for slow agents: drive the mode's lanes at a fixed speed, so a car
-    standing in the roundabout still reaches ego's conflict zone in the check.
+    """The authors' rule for slow agents: drive the mode's lanes at least at a fixed speed,
+    so a car standing in the roundabout still reaches ego's conflict zone in the check; and,
+    beyond it, pulling away at ``slow_agent_acceleration`` up to the first lane's limit: a car
+    entering a ring at 4 m/s was taken to stay at 5 m/s while it reached 7.4, and ego merged
+    11 m ahead of it (it braked at 4 m/s², roundabout episode 1022 of the closed loop).
     All agents whose mode follows the same lanes are re-predicted at once."""
     first = next((index.lanes[lane] for lane in lane_ids if lane in index.lanes), None)
     limit = first.speed_limit if first is not None else math.inf
-    speed = np.maximum(np.abs([o.v for o in objs]), min(params.slow_agent_speed, limit))[:, None]
     n = int(math.floor(params.reprediction_horizon / params.reprediction_step + 1e-9)) + 1
     times = np.arange(n) * params.reprediction_step
+    v0 = np.abs([o.v for o in objs])[:, None]
+    # no known limit: no acceleration either (the authors' constant speed)
+    accel = params.slow_agent_acceleration if math.isfinite(limit) else 0.0
+    dist, speed = pull_away(v0, min(params.slow_agent_speed, limit), accel, limit, times)
     polyline = index.polyline(lane_ids)
     if polyline is not None:
         x0, y0 = np.array([o.x for o in objs]), np.array([o.y for o in objs])
-        x, y, yaw = polyline.along(polyline.arc_length(x0, y0)[:, None] + speed * times)
+        x, y, yaw = polyline.along(polyline.arc_length(x0, y0)[:, None] + dist)
     else:
         heading = np.array([o.yaw for o in objs])[:, None]
-        x = np.array([o.x for o in objs])[:, None] + speed * times * np.cos(heading)
-        y = np.array([o.y for o in objs])[:, None] + speed * times * np.sin(heading)
+        x = np.array([o.x for o in objs])[:, None] + dist * np.cos(heading)
+        y = np.array([o.y for o in objs])[:, None] + dist * np.sin(heading)
         yaw = np.broadcast_to(heading, x.shape)
     out = np.empty(x.shape + (5,))
     out[..., 0] = times
@@ -566,6 +584,24 @@ def _repredict(
     out[..., 3] = yaw
     out[..., 4] = speed
     return list(out)
+
+
+def pull_away(
+    v0: np.ndarray, floor: float, accel: float, limit: float, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance [m] and speed [m/s] at times ``t`` of agents at ``v0`` that go at least at
+    ``floor`` and otherwise accelerate at ``accel`` up to ``limit`` (or their own speed, if
+    faster): v(t) = max(floor, min(v0 + accel t, max(limit, v0)))."""
+    start = np.maximum(v0, floor)
+    cap = np.maximum(limit, start)
+    if accel <= 0.0:
+        return start * t, np.broadcast_to(start, np.broadcast(start, t).shape).copy()
+    t_floor = np.maximum(floor - v0, 0.0) / accel  # until the ramp from v0 passes the floor
+    t_ramp = (cap - start) / accel  # then from ``start`` up to the cap
+    held = np.minimum(t, t_floor)
+    r = np.minimum(np.maximum(t - t_floor, 0.0), t_ramp)
+    dist = start * held + start * r + 0.5 * accel * r * r + cap * np.maximum(t - t_floor - t_ramp, 0.0)
+    return dist, start + accel * r
 
 
 def decide_with(
@@ -630,7 +666,7 @@ def decide_with(
     agents = [
         _verdict(obj, f1[i], "route_follower")
         if f1[i].follower
-        else _aggregate(obj, f1[i], by_agent.get(i, []), params.min_mode_probability)
+        else _aggregate(obj, f1[i], by_agent.get(i, []), params)
         for i, obj in enumerate(objects)
     ]
     variant, state = _choose(area, agents, objects, ego, state, params, now)
@@ -688,15 +724,21 @@ def _aggregate(
     obj: PredictedObject,
     f1: FollowerResult,
     modes: list[tuple[Path, PathResult]],
-    min_probability: float,
+    params: DeciderParams,
 ) -> AgentVerdict:
     """One verdict per agent over all of its modes (paper 4.2.2: every mode counts, not only
-    the likeliest), except that a colliding mode less likely than ``min_probability`` is
-    reported as no conflict."""
+    the likeliest), except that a colliding mode less likely than ``min_mode_probability``
+    is reported as no conflict. An agent faster than ``stop_mode_speed`` may yet not stop:
+    its stop modes' probability counts for each of its other modes in that test."""
+    unsure = 0.0
+    if abs(obj.object.v) > params.stop_mode_speed:
+        unsure = sum(m.probability for m in obj.modes if m.kind == "stop")
     colliding = [
         (r.ttc, p.mode, r)
         for p, r in modes
-        if r.collision and obj.modes[p.mode].probability >= min_probability
+        if r.collision
+        and obj.modes[p.mode].probability + (unsure if obj.modes[p.mode].kind != "stop" else 0.0)
+        >= params.min_mode_probability
     ]
     if colliding:
         _, j, r = min(colliding, key=lambda c: (c[0], c[1]))

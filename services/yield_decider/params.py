@@ -151,6 +151,12 @@ class DeciderParams(BaseModel):
         le=30.0,
         description="[m/s] speed of a re-predicted slow agent (capped by its lane's speed limit)",
     )
+    slow_agent_acceleration: float = Field(
+        ge=0.0,
+        le=10.0,
+        description="[m/s²] a re-predicted slow agent pulls away at this up to its lane's speed "
+        "limit, never slower than slow_agent_speed (0: the authors' constant slow_agent_speed)",
+    )
     slow_agent_stop_line_distance: float = Field(
         ge=0.0,
         le=100.0,
@@ -168,6 +174,12 @@ class DeciderParams(BaseModel):
         ge=0.0,
         le=5.0,
         description="[m] added to each side of a slow agent's width for its corridor",
+    )
+    stop_mode_speed: float = Field(
+        ge=0.0,
+        le=30.0,
+        description="[m/s] an agent faster than this may yet not stop at its line: its stop "
+        "modes' probability counts for its other modes against min_mode_probability",
     )
     min_mode_probability: float = Field(
         ge=0.0,

@@ -25,10 +25,12 @@ ego_acceleration: 1.0              # [m/s²] = fsm max_accel
 ego_max_speed: 8.33                # [m/s] = fsm cruise_speed
 slow_agent_threshold: 5.0          # [m/s]
 slow_agent_speed: 5.0              # [m/s]
+slow_agent_acceleration: 1.5       # [m/s²]
 slow_agent_stop_line_distance: 8.0 # [m]
 blocked_distance: 12.0             # [m]
 blocked_lateral_margin: 0.5        # [m]
 min_mode_probability: 0.02
+stop_mode_speed: 3.0               # [m/s]
 reprediction_horizon: 8.0          # [s]
 reprediction_step: 0.5             # [s]
 hold_enabled: true

@@ -48,9 +48,11 @@ def test_ego_at_its_top_speed_keeps_it_and_the_lane_limit_caps_it():
     frame, s_ego, t = _arrivals(P.ego_max_speed)
     ahead = (frame.s > s_ego + 1.0) & (frame.s < s_ego + 40.0)
     np.testing.assert_allclose(t[ahead], (frame.s[ahead] - s_ego) / P.ego_max_speed, rtol=1e-3)
-    # a faster ego is not modelled slowing down to the lane's limit (it may be braking already)
+    # a faster ego brakes comfortably towards its top speed (from 25 to 20 m/s takes 45 m)
     _, _, t_fast = _arrivals(25.0, with_params(ego_max_speed=20.0))
-    assert t_fast[ahead][-1] == pytest.approx((frame.s[ahead][-1] - s_ego) / 25.0, rel=1e-3)
+    d = frame.s[ahead] - s_ego
+    braking = (25.0 - np.sqrt(25.0**2 - 2.0 * P.comfort_deceleration * d)) / P.comfort_deceleration
+    np.testing.assert_allclose(t_fast[ahead], braking, rtol=2e-3)
 
 
 def test_the_kinematic_time_is_earlier_than_a_floor_speed_far_away_and_later_near():
@@ -86,21 +88,23 @@ def test_a_merging_car_is_judged_by_the_following_window(impl):
     """The main-road car drives ego's way where the ramp joins (least gap 0.75 s): only
     follow_time_threshold (and the closing term, small with a hard-braking follower)
     decides, whatever the crossing thresholds are."""
-    kinds = _kinds(impl, scenes.highway_merge(main_x=-140.0).inputs(), 40, follower_deceleration=10.0)
+    # ego keeps the 12 m/s it has in the scene
+    merge = scenes.highway_merge(main_x=-140.0).inputs()
+    kinds = _kinds(impl, merge, 40, follower_deceleration=10.0, ego_max_speed=12.0)
     assert kinds == {(0.2, 0.2): False, (0.2, 6.0): False, (6.0, 0.2): True, (6.0, 6.0): True}
 
 
 @pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
 def test_a_faster_car_behind_ego_needs_a_longer_gap_the_gentler_it_may_brake(impl):
-    """The main-road car at 25 m/s comes 0.75 s after ego, which merges at about 15 m/s: to
-    keep its distance it must shed 10 m/s. Braking at 10 m/s² that costs it 0.2 s of gap
-    (no yield with a 0.2 s following window); at 1 m/s² 2 s (yield)."""
+    """The main-road car at 25 m/s comes 0.75 s after ego, which merges at 12 m/s: to keep
+    its distance it must shed 13 m/s. Braking at 10 m/s² that costs it 0.34 s of gap (no
+    yield with a 0.2 s following window); at 1 m/s² 3.4 s (yield)."""
     inputs = scenes.highway_merge(main_x=-140.0).inputs()
     yielded = {}
     for decel in (1.0, 10.0):
         params = with_params(
             follow_time_threshold=0.2, time_threshold=0.2, lead_time_threshold=0.2,
-            emergency_ttc=0.1, follower_deceleration=decel,
+            emergency_ttc=0.1, follower_deceleration=decel, ego_max_speed=12.0,
         )
         d, _ = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
         yielded[decel] = 40 in getattr(d.decision, "yield_to", [])
@@ -112,3 +116,44 @@ def test_a_crossing_car_is_judged_by_the_crossing_window(impl):
     """Figure 4's A3 crosses ego's path (TTC 0.25 s): follow_time_threshold has no say."""
     kinds = _kinds(impl, scenes.figure4().inputs(), 3)
     assert kinds == {(0.2, 0.2): False, (6.0, 0.2): False, (0.2, 6.0): True, (6.0, 6.0): True}
+
+
+def test_ego_is_modelled_braking_comfortably_to_a_lower_limit_ahead():
+    # A turn's lane at 8 m/s after the ramp: ego at 12 m/s must be at 8 m/s where it starts
+    # and slows at comfort_deceleration before it, not at the lane's first waypoint.
+    sc = scenes.highway_merge()
+    inputs = sc.inputs()
+    frame = cached_route_frame(inputs.route, P)
+    s_ego, _ = ego_on_route(frame, inputs.ego)
+    lanes = map_index(inputs.lanes).lanes
+    lanes = {**lanes, "m2": lanes["m2"].model_copy(update={"speed_limit": 8.0})}
+    params = with_params(ego_max_speed=22.2)
+    t, v = arrival_times(frame, s_ego, 12.0, s_ego + 60.0, lanes, params)
+    s_turn = frame.s[np.argmax(np.array(frame.lane_ids) == "m2")]
+    on = (frame.s >= s_turn) & (frame.s <= s_ego + 60.0)
+    np.testing.assert_allclose(v[on], 8.0, atol=1e-9)
+    before = (frame.s > s_ego) & (frame.s < s_turn)
+    envelope = np.sqrt(8.0**2 + 2.0 * P.comfort_deceleration * (s_turn - frame.s[before]))
+    accelerating = np.sqrt(12.0**2 + 2.0 * P.ego_acceleration * (frame.s[before] - s_ego))
+    np.testing.assert_allclose(v[before], np.minimum(envelope, accelerating), rtol=2e-2)
+    # and it arrives later than at its approach speed
+    assert t[on][-1] > (frame.s[on][-1] - s_ego) / 12.0
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_fast_agent_likely_to_stop_is_still_checked_on_its_other_modes(impl):
+    """The oncoming car at 12 m/s has 0.99 on stopping short of the junction and 0.01 on
+    driving straight across ego's turn: believed, the stop mode hides the crossing (0.01 is
+    below min_mode_probability); while it is faster than stop_mode_speed it is not."""
+    sc = scenes.left_turn()
+    lanes = sc.path("in_2", "j_2_s", "out_0")
+    car = sc.agents[0]
+    crossing = car.modes[0].model_copy(update={"probability": 0.01})
+    halting = scenes.mode("stop", 0.99, lanes[:1], scenes.along(lanes, (-1.75, 35.0), 12.0, decel=4.0))
+    sc.agents = [car.model_copy(update={"modes": [crossing, halting]})]
+    inputs = sc.inputs()
+    yielded = {}
+    for speed in (3.0, 30.0):
+        d, _ = impl.decide(inputs, DeciderState(), with_params(stop_mode_speed=speed), scenes.STAMP)
+        yielded[speed] = 30 in getattr(d.decision, "yield_to", [])
+    assert yielded == {3.0: True, 30.0: False}

@@ -252,3 +252,40 @@ def test_an_unlikely_colliding_mode_is_reported_but_not_yielded_to():
 
 def agent_verdict(d, track_id: int) -> str:
     return next(a.verdict for a in d.decision.agents if a.track_id == track_id)
+
+
+@pytest.mark.parametrize("v0", [0.0, 2.0, 4.35, 6.0, 9.0])
+def test_a_repredicted_slow_agent_pulls_away_from_the_floor_speed_up_to_the_limit(v0):
+    # v(t) = max(floor, min(v0 + a t, max(limit, v0))), integrated finely, against the closed form
+    t = np.linspace(0.0, 8.0, 16001)
+    v = np.maximum(5.0, np.minimum(v0 + 1.5 * t, max(8.33, v0)))
+    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+    dist, speed = decision.pull_away(np.array([[v0]]), 5.0, 1.5, 8.33, t[None, :])
+    np.testing.assert_allclose(speed[0], v, atol=1e-12)
+    np.testing.assert_allclose(dist[0], s, atol=1e-6)
+
+
+def test_without_acceleration_a_slow_agent_keeps_the_authors_constant_speed():
+    t = np.arange(0.0, 8.5, 0.5)
+    dist, speed = decision.pull_away(np.array([[2.0], [6.0]]), 5.0, 0.0, 8.33, t)
+    np.testing.assert_allclose(speed, [[5.0] * len(t), [6.0] * len(t)])
+    np.testing.assert_allclose(dist, [5.0 * t, 6.0 * t])
+
+
+def test_slow_agents_are_repredicted_pulling_away_to_their_lanes_limit():
+    inputs = scenes.crowded(40, 2).inputs()
+    frame = decision.cached_route_frame(inputs.route, P)
+    s_ego, _ = decision.ego_on_route(frame, inputs.ego)
+    index = decision.map_index(inputs.lanes)
+    area = decision.find_area(frame, s_ego, inputs.stop_lines, index.lanes, P)
+    objects = inputs.predictions.objects
+    paths = decision.agent_paths(area, inputs.ego, objects, [False] * len(objects), index, inputs.stop_lines, P)
+    again = [p for p in paths if p.points.flags.writeable]
+    assert again
+    for p in again:
+        limit = next(index.lanes[ln].speed_limit for ln in objects[p.agent].modes[p.mode].lane_ids if ln in index.lanes)
+        v, v_obs = p.points[:, 4], abs(objects[p.agent].object.v)
+        assert v[0] == pytest.approx(max(v_obs, min(P.slow_agent_speed, limit)))
+        assert np.all(np.diff(v) >= -1e-12)
+        ramp = v_obs + P.slow_agent_acceleration * P.reprediction_horizon
+        assert v[-1] == pytest.approx(min(max(limit, v[0]), max(ramp, v[0])))

@@ -283,3 +283,18 @@ def test_v1_and_v2_payloads_are_each_refused_by_the_other_reader():
 def test_unregistered_major_names_the_supported_ones():
     err = _reject(_body(V2, version=[3, 0]), None)
     assert err.field == "<envelope>.version" and "major version 3" in err.problem and "reads 1, 2" in err.problem
+
+
+def test_object_list_1_1_carries_the_turn_signal_and_1_0_payloads_still_decode():
+    car = SAMPLES["ObjectList"].objects[0]
+    signalled = ObjectList(stamp=1.0, objects=[car.model_copy(update={"turn_signal": "left"})])
+    assert decode(encode(signalled, seq=1, source="test", stamp=1.0), ObjectList) == signalled
+    old = _body(SAMPLES["ObjectList"], version=[1, 0])  # a producer from before 1.1
+    del old["payload"]["objects"][0]["turn_signal"]
+    assert decode(msgpack.packb(old, use_bin_type=True), ObjectList).objects[0].turn_signal is None
+
+
+def test_an_unknown_turn_signal_is_rejected_by_name():
+    body = _body(SAMPLES["ObjectList"])
+    body["payload"]["objects"][0]["turn_signal"] = "blinking"
+    assert _reject(body, ObjectList).field == "payload.objects[0].turn_signal"

@@ -9,7 +9,7 @@ import sumolib
 
 from giveway.schemas.v1 import BehaviorState
 from giveway.sim import referee, scenarios
-from giveway.sim.episode import baseline_speed, center_pose, speed_command
+from giveway.sim.episode import baseline_speed, center_pose, speed_command, turn_signal
 from giveway.sim.params import RefereeParams, load
 from giveway.sim.route import ego_route_message, lane_route
 
@@ -28,6 +28,16 @@ def _state(name, target, stop=None):
     return BehaviorState(
         stamp=1.0, state=name, target_speed=target, stop_distance=stop, since=0.0, reason="t"
     )
+
+
+@pytest.mark.parametrize(
+    ("bits", "signal"),
+    [(0, "off"), (1, "right"), (2, "left"), (3, "hazard"), (4, "hazard"), (1 | 8, "right"), (2 | 16, "left")],
+)
+def test_sumo_signal_bits_become_the_perceived_turn_signal(bits, signal):
+    # TraCI: bit 0 right indicator, bit 1 left, bit 2 hazard lights; brake lights (3) and
+    # the rest say nothing of a turn.
+    assert turn_signal(bits) == signal
 
 
 def test_speed_command_caps_a_stop_at_the_front_bumper_stop_point_without_compensating():
@@ -203,6 +213,18 @@ def test_every_suite_scenario_builds_with_ego_on_a_yielding_approach(tmp_path: P
         route = lane_route(net, edges, f"{edges[0]}_{traffic['ego']['depart_lane']}")
         assert route.areas, f"{name}: ego never gives way"
         assert route.areas[0].foe_edges, f"{name}: no priority approach at ego's yield junction"
+
+
+def test_the_on_ramp_ends_beside_the_right_lane_not_across_the_road(tmp_path: Path):
+    # Ego waits at the ramp's end: there it may touch the right lane's traffic, never the
+    # left lane's. The ramp once ended 0.9 m from the left lane's centre, so the decider had
+    # ego wait for a gap in both lanes at once (on_ramp deadlocks at 600-900 veh/h).
+    net = sumolib.net.readNet(str(scenarios.build("on_ramp", tmp_path, 1).net), withInternal=True)
+    x, y = net.getLane("RM_0").getShape()[-1]
+    right, left = (net.getLane(f"AM_{i}") for i in (0, 1))
+    width = right.getWidth()
+    assert abs(y - right.getShape()[-1][1]) == pytest.approx(width, abs=0.3)
+    assert abs(y - left.getShape()[-1][1]) > 1.8 * width
 
 
 def test_unknown_scenario_and_missing_ego_are_clear_errors(tmp_path: Path, roundabout):
