@@ -664,14 +664,15 @@ class Predictor:
 
     def __init__(self, params: PredictionParams, graph: LaneGraph | None = None) -> None:
         self.params = params
-        self.rng = np.random.default_rng(params.seed)
         self._normal = normal_quantiles()
         self.t = np.arange(params.points) * params.time_step
         self.set_map(graph)
 
     def set_map(self, graph: LaneGraph | None) -> None:
-        """New lanes invalidate every hypothesis; tracks restart their filters."""
+        """New lanes invalidate every hypothesis; tracks restart their filters, and so does
+        the random stream: what a map's traffic gets does not depend on the maps before it."""
         self.graph = graph
+        self.rng = np.random.default_rng(self.params.seed)
         self._tracks = _Tracks(self.params.particles, self.params.max_candidate_lanes)
         self._paths = PathTables(self.params.comfort_decel)
         self.sets = HypothesisSets(graph, self.params, self._paths)

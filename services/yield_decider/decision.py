@@ -416,12 +416,10 @@ def agent_paths(
     leading slice of it where ``bounded`` cuts it), or the re-predicted one."""
     kinds = set(params.yield_kinds)
     give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
-    slow = [
-        not skip[i]
-        and abs(obj.object.v) < params.slow_agent_threshold
-        and not _waiting_at_own_line(obj, give_way_lanes, params)
-        for i, obj in enumerate(objects)
-    ]
+    slow = [not skip[i] and abs(obj.object.v) < params.slow_agent_threshold for i, obj in enumerate(objects)]
+    waiting = [slow[i] and _waiting_at_own_line(obj, give_way_lanes, params) for i, obj in enumerate(objects)]
+    queued = _queued_at_own_line(objects, slow, waiting, index, params)
+    slow = [s and (not w or q) for s, w, q in zip(slow, waiting, queued, strict=True)]
     for i in _blocked_by_ego(objects, slow, ego, index, params):
         slow[i] = False
     slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> agents
@@ -481,6 +479,39 @@ def _waiting_at_own_line(
         ):
             return True
     return False
+
+
+def _queued_at_own_line(
+    objects: Sequence[PredictedObject],
+    slow: Sequence[bool],
+    waiting: Sequence[bool],
+    index: "MapIndex",
+    params: DeciderParams,
+) -> list[bool]:
+    """Agents at a give-way line of their own that stand for a slow agent past its line in
+    their corridor (within ``blocked_distance``): they go as soon as it goes, whatever the
+    line says. An oncoming car going straight stood at its lane's line (there for the left
+    turn) behind a left-turner waiting in the junction; kept standing, it was no conflict,
+    ego went as the left-turner went, and the straight car, right behind it, hit ego
+    (left_turn episode 1040). A car queued behind one waiting at the same line keeps its
+    exemption: it cannot move before that one."""
+    out = [False] * len(objects)
+    ahead = [j for j, s in enumerate(slow) if s and not waiting[j]]
+    if not ahead:
+        return out
+    boxes = {j: _box_points(o.x, o.y, o.yaw, o.length, o.width) for j in ahead for o in [objects[j].object]}
+    for i in (i for i, w in enumerate(waiting) if w):
+        o = objects[i].object
+        centre = _corridor(objects[i], index, params)
+        reach = o.width / 2.0 + params.blocked_lateral_margin
+        for j in ahead:
+            if j != i:
+                pts = boxes[j]
+                gap = np.hypot(pts[:, None, 0] - centre[None, :, 0], pts[:, None, 1] - centre[None, :, 1])
+                if np.any(gap.min(axis=1) < reach):
+                    out[i] = True
+                    break
+    return out
 
 
 def _box_points(x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:

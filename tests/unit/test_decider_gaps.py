@@ -157,3 +157,20 @@ def test_a_fast_agent_likely_to_stop_is_still_checked_on_its_other_modes(impl):
         d, _ = impl.decide(inputs, DeciderState(), with_params(stop_mode_speed=speed), scenes.STAMP)
         yielded[speed] = 30 in getattr(d.decision, "yield_to", [])
     assert yielded == {3.0: True, 30.0: False}
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_car_at_its_own_line_queued_behind_one_in_the_junction_is_not_taken_to_wait(impl):
+    """The oncoming car stands at its lane's give-way line (there for the left turn) while it
+    means to go straight across ego's turn. Alone it counts as waiting at its line and keeps
+    its standing prediction; behind a left-turner standing in the junction it goes as soon as
+    that one goes, so it is re-predicted pulling away, and ego yields to it."""
+    yielded = {}
+    for with_turner in (False, True):
+        sc = scenes.left_turn(oncoming_y=8.25, oncoming_speed=0.0)
+        sc.stop_lines.append(scenes.stop_line("sl_oncoming", sc.lanes["in_2"]))
+        if with_turner:
+            sc.agents.append(scenes.agent_on(31, sc.path("j_2_l", "out_1"), (-1.75, 3.5), 0.0, kind="left"))
+        d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+        yielded[with_turner] = 30 in getattr(d.decision, "yield_to", [])
+    assert yielded == {False: False, True: True}
