@@ -88,7 +88,8 @@ def test_densify_inserts_the_points_the_reference_inserts():
     assert np.array_equal(run[src], np.repeat(np.arange(len(paths)), [len(d) for d in dense]))
 
 
-def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_points():
+def _crowded_paths():
+    """The crowded scene's agents as the decider's paths, with the map index and objects."""
     inputs = scenes.crowded(40, 2).inputs()
     frame = decision.cached_route_frame(inputs.route, P)
     s_ego, _ = decision.ego_on_route(frame, inputs.ego)
@@ -97,6 +98,11 @@ def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_point
     assert area is not None
     objects = inputs.predictions.objects
     paths = decision.agent_paths(area, inputs.ego, objects, [False] * len(objects), index, inputs.stop_lines, P)
+    return paths, index, objects
+
+
+def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_points():
+    paths, _, objects = _crowded_paths()
     assert all(isinstance(p.points, np.ndarray) and p.points.shape[1:] == (5,) for p in paths)
     # received v2 trajectories are read-only; re-predicted points are the decider's own arrays
     again = [p for p in paths if p.points.flags.writeable]
@@ -273,13 +279,7 @@ def test_without_acceleration_a_slow_agent_keeps_the_authors_constant_speed():
 
 
 def test_slow_agents_are_repredicted_pulling_away_to_their_lanes_limit():
-    inputs = scenes.crowded(40, 2).inputs()
-    frame = decision.cached_route_frame(inputs.route, P)
-    s_ego, _ = decision.ego_on_route(frame, inputs.ego)
-    index = decision.map_index(inputs.lanes)
-    area = decision.find_area(frame, s_ego, inputs.stop_lines, index.lanes, P)
-    objects = inputs.predictions.objects
-    paths = decision.agent_paths(area, inputs.ego, objects, [False] * len(objects), index, inputs.stop_lines, P)
+    paths, index, objects = _crowded_paths()
     again = [p for p in paths if p.points.flags.writeable]
     assert again
     for p in again:
