@@ -127,7 +127,10 @@ def test_a_silent_pipeline_counts_stale_steps_and_ego_brakes(router, processes, 
             str(out),
             "--quiet",
             "--set",
-            "bridge.lockstep_timeout=0.02",
+            # short, so the silent steps pass quickly, but above what a busy 2-core machine
+            # takes to answer a warm-up frame (20 ms was not: "stopped answering during the
+            # warm-up", the CI reruns of this test)
+            "bridge.lockstep_timeout=0.1",
             "--set",
             "bridge.startup_timeout=0.5",
             "--set",
@@ -136,8 +139,11 @@ def test_a_silent_pipeline_counts_stale_steps_and_ego_brakes(router, processes, 
         )
         assert proc.wait(timeout=120) == 0, processes.log_of(proc)
         verdict = json.loads(out.read_text())["verdict"]
-        # the warm-up used 22 answers; the first steps of the episode got the rest
-        assert verdict["steps"] > 30 and verdict["stale_steps"] == verdict["steps"] - (40 - 22)
+        # the warm-up used at least 22 answers (more when one came after its 0.2 s wait); the
+        # first steps of the episode got the rest, at most 18, so every later step is stale
+        # (an answer slower than the lockstep timeout on a busy machine is stale too)
+        assert verdict["steps"] > 30
+        assert verdict["steps"] - (40 - 22) <= verdict["stale_steps"] <= verdict["steps"]
         assert verdict["note"] == "episode limit reached" and not verdict["success"]
         assert wait_until(lambda: len(stand_in.states) > 30)
         with stand_in.lock:
