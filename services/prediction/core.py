@@ -616,7 +616,7 @@ def _tuples(cls: type, columns: Iterator[tuple]) -> Iterator:
     return map(tuple.__new__, repeat(cls), columns)
 
 
-_fields = attrgetter("track_id", "x", "y", "yaw", "v")
+_fields = attrgetter("track_id", "turn_signal", "x", "y", "yaw", "v")
 
 
 def _without(
@@ -635,17 +635,19 @@ def _without(
 
 def _admit(
     objects: Sequence[TrackedObject],
-) -> tuple[list[int], list[int], Array, list[tuple[int, str]]]:
-    """Track ids, input indices and (x, y, yaw, v) rows of the agents to predict, and the
-    (index, reason) of those rejected: non-finite values, a track id seen twice."""
+) -> tuple[list[int], list[int], Array, list[int], list[tuple[int, str]]]:
+    """Track ids, input indices, (x, y, yaw, v) rows and indicator sides (SIDE, 0: none) of
+    the agents to predict, and the (index, reason) of those rejected: non-finite values, a
+    track id seen twice."""
     rejected: list[tuple[int, str]] = []
     if not objects:
-        return [], [], np.zeros((0, 4)), rejected
+        return [], [], np.zeros((0, 4)), [], rejected
     # One pass of attribute reads (pydantic fields go through BaseModel's __getattr__ hook).
-    ids, *columns = zip(*map(_fields, objects), strict=True)
+    ids, signals, *columns = zip(*map(_fields, objects), strict=True)
     ids, cols = list(ids), np.array(columns, float).T
+    sides = [SIDE.get(s, 0) for s in signals]
     if np.isfinite(cols).all() and len(set(ids)) == len(ids):
-        return ids, list(range(len(ids))), cols, rejected  # the usual list: no copies
+        return ids, list(range(len(ids))), cols, sides, rejected  # the usual list: no copies
     valid = []
     seen: set[int] = set()
     for i, (tid, ok) in enumerate(zip(ids, np.isfinite(cols).all(axis=1).tolist(), strict=True)):
@@ -656,7 +658,7 @@ def _admit(
         else:
             seen.add(tid)
             valid.append(i)
-    return [ids[i] for i in valid], valid, cols[valid], rejected
+    return [ids[i] for i in valid], valid, cols[valid], [sides[i] for i in valid], rejected
 
 
 class Predictor:
@@ -691,7 +693,7 @@ class Predictor:
     # -- the cycle -----------------------------------------------------------------
     def step(self, objects: Sequence[TrackedObject], now: float) -> CycleResult:
         p = self.params
-        ids, valid, cols, rejected = _admit(objects)
+        ids, valid, cols, sides, rejected = _admit(objects)
         tracks = self._tracks
         tracks.expire(now, p.track_timeout)
         slots = tracks.slots(ids, now)
@@ -717,7 +719,7 @@ class Predictor:
         keysets = np.full(len(ids), -1, np.int64)  # -1: no particles (constant velocity)
         if L:
             var, sl = vid[at], slots[at]
-            signals = [SIDE.get(objects[valid[k]].turn_signal, 0) for k in at.tolist()]
+            signals = [sides[k] for k in at.tolist()]
             fin, batch = self._filter_input(
                 at, var, sl, assoc_s, first, x, y, yaw, v, a_obs, seen, dt, draws, signals
             )

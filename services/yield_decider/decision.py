@@ -499,19 +499,23 @@ def _queued_at_own_line(
     ahead = [j for j, s in enumerate(slow) if s and not waiting[j]]
     if not ahead:
         return out
-    boxes = {j: _box_points(o.x, o.y, o.yaw, o.length, o.width) for j in ahead for o in [objects[j].object]}
+    boxes = {}
+    for j in ahead:
+        o = objects[j].object
+        boxes[j] = _box_points(o.x, o.y, o.yaw, o.length, o.width)
     for i in (i for i, w in enumerate(waiting) if w):
-        o = objects[i].object
         centre = _corridor(objects[i], index, params)
-        reach = o.width / 2.0 + params.blocked_lateral_margin
-        for j in ahead:
-            if j != i:
-                pts = boxes[j]
-                gap = np.hypot(pts[:, None, 0] - centre[None, :, 0], pts[:, None, 1] - centre[None, :, 1])
-                if np.any(gap.min(axis=1) < reach):
-                    out[i] = True
-                    break
+        width = objects[i].object.width
+        out[i] = any(j != i and _in_corridor(boxes[j], centre, width, params) for j in ahead)
     return out
+
+
+def _in_corridor(pts: np.ndarray, centre: np.ndarray, width: float, params: DeciderParams) -> bool:
+    """Whether any of the points ``pts`` (k, 2) lies within an agent's corridor: its centre
+    points ``centre`` and its ``width`` plus ``blocked_lateral_margin`` to each side."""
+    reach = width / 2.0 + params.blocked_lateral_margin
+    gap = np.hypot(pts[:, None, 0] - centre[None, :, 0], pts[:, None, 1] - centre[None, :, 1])
+    return bool(np.any(gap.min(axis=1) < reach))
 
 
 def _box_points(x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:
@@ -555,10 +559,7 @@ def _blocked_by_ego(
         pts = np.concatenate(boxes)
         for i in list(cand):
             o = objects[i].object
-            centre = corridors[i]
-            reach = o.width / 2.0 + params.blocked_lateral_margin
-            gap = np.hypot(pts[:, None, 0] - centre[None, :, 0], pts[:, None, 1] - centre[None, :, 1])
-            if np.any(gap.min(axis=1) < reach):
+            if _in_corridor(pts, corridors[i], o.width, params):
                 blocked.append(i)
                 cand.remove(i)
                 boxes.append(_box_points(o.x, o.y, o.yaw, o.length, o.width))
