@@ -696,6 +696,10 @@ class Predictor:
         ids, valid, cols, sides, rejected = _admit(objects)
         tracks = self._tracks
         tracks.expire(now, p.track_timeout)
+        if not tracks.slot:
+            # An empty scene restarts the random stream, as a new map does: what a scene's
+            # traffic gets does not depend on the scenes before it (nor on how long ago).
+            self.rng = np.random.default_rng(p.seed)
         slots = tracks.slots(ids, now)
         x, y, raw_yaw, v = np.ascontiguousarray(cols.T)
         yaw = wrap_angle(raw_yaw)  # any finite yaw is legal on the wire; differences must stay finite

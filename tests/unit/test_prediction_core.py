@@ -250,6 +250,28 @@ def test_lost_track_is_forgotten_and_reappearing_track_continues():
     assert 5 not in predictor.tracks
 
 
+def test_a_scene_after_an_empty_one_gets_what_it_gets_alone():
+    """The closed loop runs many episodes through one service: an episode's particles must
+    not depend on the traffic of the episodes before it."""
+    lanes = t_junction()
+    params = PredictionParams(track_timeout=1.0)
+    car = TrackedObject(track_id=5, x=-60.0, y=0.0, yaw=0.0, v=10.0, width=1.8, length=4.5)
+    earlier = TrackedObject(track_id=9, x=-100.0, y=0.0, yaw=0.0, v=8.0, width=1.8, length=4.5)
+
+    def run(history):
+        predictor = Predictor(params, build_graph(lanes, None, params))
+        for t in history:
+            predictor.step([earlier], t)
+        predictor.step([], 50.0)
+        predictor.step([car], 50.1)
+        return predictor.tracks[5].pv.copy(), predictor.tracks[5].hyp.copy()
+
+    alone = run([])
+    for history in ([0.0], [0.0, 0.1, 0.2, 0.3]):
+        after = run(history)
+        assert np.array_equal(after[0], alone[0]) and np.array_equal(after[1], alone[1])
+
+
 def test_malformed_agents_are_rejected_with_a_reason():
     predictor = Predictor(PredictionParams())
     good = TrackedObject(track_id=1, x=0.0, y=0.0, yaw=0.0, v=1.0, width=1.8, length=4.5)
