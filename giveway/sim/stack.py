@@ -15,12 +15,12 @@ from pathlib import Path
 SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", "fsm"))
 # The FSM's defaults suit a 30 km/h yield area and no v1 stream carries lane limits to it;
 # the scenarios are 50 km/h (and faster) roads, and the bridge caps ego at each lane's limit,
-# so in the closed loop ego cruises at the urban limit with a brisker (still comfortable,
-# below ISO 15622's 2 m/s²) acceleration, as SUMO's own driver does; the decider's model of
+# so in the closed loop ego cruises at the urban limit with a brisker acceleration (ISO 15622's
+# 2 m/s², below the ego vehicle type's 2.6), as SUMO's own driver does; the decider's model of
 # ego's time costs gets the same figures.
 SERVICE_SETTINGS = {
-    "fsm": ("--set", "cruise_speed=13.89", "--set", "max_accel=1.5"),
-    "decider": ("--set", "ego_max_speed=13.89", "--set", "ego_acceleration=1.5"),
+    "fsm": ("--set", "cruise_speed=13.89", "--set", "max_accel=2.0"),
+    "decider": ("--set", "ego_max_speed=13.89", "--set", "ego_acceleration=2.0"),
 }
 
 

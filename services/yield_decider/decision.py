@@ -173,6 +173,20 @@ def arrival_times(
     return out, speeds
 
 
+def start_delay(state: DeciderState, now: float, params: DeciderParams) -> float:
+    """[s] how much later than now a yielding ego can start: a Clear moves it only after the
+    FSM's hold, ``ego_start_delay`` after the first Clear. Judged as if ego went at once, the
+    gap behind ego shrank by that hold, and ring cars braked hard 10-12 m behind ego after
+    it merged (roundabout episodes 1022, 1040 of the closed loop)."""
+    if state.last_kind in ("yield", "fail_safe"):
+        return params.ego_start_delay
+    if state.last_kind == "clear" and state.last_collision is not None:
+        # the first Clear came when the decider's own hold ran out
+        first_clear = state.last_collision + (params.clear_hold_time if params.hold_enabled else 0.0)
+        return min(params.ego_start_delay, max(0.0, params.ego_start_delay - (now - first_clear)))
+    return 0.0
+
+
 _OUT_OF_RANGE = FollowerResult(False, None, math.nan, -math.inf)
 
 FollowerFn = Callable[[RouteFrame, Sequence[PredictedObject], DeciderParams], list[FollowerResult]]
@@ -682,6 +696,9 @@ def decide_with(
         carried = state.last_kind if state.last_kind == "fail_safe" else None
         state = DeciderState(stop_line=area.stop_line.id, last_kind=carried)
     arrival, speed = arrival_times(frame, s_ego, ego.speed, area.s_end, lanes, params)
+    delay = start_delay(state, now, params)
+    if delay > 0.0:
+        arrival = arrival + delay
     view = EgoView(
         s=s_ego,
         arrival=arrival,

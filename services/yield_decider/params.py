@@ -136,6 +136,14 @@ class DeciderParams(BaseModel):
         le=10.0,
         description="[m/s²] ego's time costs: it pulls away at this acceleration (the FSM's max_accel)",
     )
+    ego_start_delay: float = Field(
+        ge=0.0,
+        le=5.0,
+        description=(
+            "[s] ego's time costs while it yields start this much later: a Clear leaves the FSM's"
+            " YieldStop/YieldWait only after its clear_hold, plus a cycle to reach the vehicle"
+        ),
+    )
     ego_max_speed: float = Field(
         gt=0.0,
         le=70.0,

@@ -16,12 +16,13 @@ intersect_distance: 1.5            # [m]
 stop_line_tolerance: 0.5           # [m]
 time_threshold: 2.0                # [s]
 lead_time_threshold: 1.5           # [s]
-follow_time_threshold: 1.5         # [s]
+follow_time_threshold: 1.75        # [s]
 follower_deceleration: 2.0        # [m/s²]
 follow_heading: 45.0               # [deg]
 lateral_safety: 0.15               # [m]
 longitudinal_safety: 3.5           # [m]
 ego_acceleration: 1.0              # [m/s²] = fsm max_accel
+ego_start_delay: 0.6               # [s] = fsm clear_hold + one cycle
 ego_max_speed: 8.33                # [m/s] = fsm cruise_speed
 slow_agent_threshold: 5.0          # [m/s]
 slow_agent_speed: 5.0              # [m/s]

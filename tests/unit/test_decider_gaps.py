@@ -11,6 +11,7 @@ from giveway.services.yield_decider.decision import (
     cached_route_frame,
     ego_on_route,
     map_index,
+    start_delay,
 )
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 
@@ -109,6 +110,38 @@ def test_a_faster_car_behind_ego_needs_a_longer_gap_the_gentler_it_may_brake(imp
         d, _ = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
         yielded[decel] = 40 in getattr(d.decision, "yield_to", [])
     assert yielded == {1.0: True, 10.0: False}
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_yielding_ego_is_judged_starting_after_the_fsm_hold(impl):
+    """The main-road car comes 0.75 s after ego going now (see above): outside a 0.2 s
+    following window. An ego that yields goes only ``ego_start_delay`` after a Clear, and
+    0.7 s later it meets the car; an ego already under way (no yield before) goes now."""
+    inputs = scenes.highway_merge(main_x=-140.0).inputs()
+    yielded = {}
+    for last_kind in (None, "yield"):
+        for delay in (0.0, 0.7):
+            params = with_params(
+                follow_time_threshold=0.2, time_threshold=0.2, lead_time_threshold=0.2,
+                emergency_ttc=0.1, follower_deceleration=10.0, ego_max_speed=12.0,
+                ego_start_delay=delay,
+            )
+            _, fresh = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
+            state = DeciderState(stop_line=fresh.stop_line, last_kind=last_kind)
+            d, _ = impl.decide(inputs, state, params, scenes.STAMP)
+            yielded[last_kind, delay] = 40 in getattr(d.decision, "yield_to", [])
+    assert yielded == {(None, 0.0): False, (None, 0.7): False, ("yield", 0.0): False, ("yield", 0.7): True}
+
+
+def test_the_start_delay_runs_down_from_the_first_clear():
+    params = with_params(ego_start_delay=0.6, clear_hold_time=0.5, hold_enabled=True)
+    assert start_delay(DeciderState(last_kind="yield", last_collision=10.0), 10.3, params) == 0.6
+    # the decider's hold ended at 10.5: its first Clear; 0.2 s later 0.4 s of the FSM's are left
+    clear = DeciderState(last_kind="clear", last_collision=10.0)
+    assert start_delay(clear, 10.7, params) == pytest.approx(0.4)
+    assert start_delay(clear, 11.5, params) == 0.0
+    assert start_delay(DeciderState(last_kind="clear"), 10.7, params) == 0.0  # never yielded
+    assert start_delay(DeciderState(last_kind="committed", last_collision=10.0), 10.7, params) == 0.0
 
 
 @pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
