@@ -1,10 +1,16 @@
 """``giveway bench prediction``: the prediction core against the per-particle reference loop.
 
-Both run the same synthetic grid-of-roads traffic (built in code) for the same cycles. Each
-first drives the whole run once untimed, so its lane-sequence caches are as warm as in a
-long-running service that has seen these lanes before; then the same run again, 1000 s
-later (every track starts afresh), is timed cycle by cycle, its first ``--warmup`` cycles
-excepted.
+Both run the same synthetic grid-of-roads traffic (built in code) for the same cycles, each
+on its own predictor. Each first drives the whole run once untimed, so its lane-sequence
+caches are as warm as in a long-running service that has seen these lanes before; then the
+same run again, 1000 s later (every track starts afresh), is timed cycle by cycle, its first
+``--warmup`` cycles excepted. The timed runs are interleaved in turns of ``--block`` cycles
+(core cycles 0-9, reference 0-9, reference 10-19, core 10-19, ...), so both meet the same
+machine state within about a second: on a shared VM whose speed drifts from second to
+second, timing one whole run after the other let that drift land on the ratio. Turns rather
+than alternation every cycle because a core cycle right after a reference cycle runs on
+caches the reference has filled; with turns that costs the first cycles of each turn only
+(see the prediction README, Benchmark).
 """
 
 import argparse
@@ -24,31 +30,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--agents", default="10,50,100,200", help="comma-separated agent counts")
     parser.add_argument("--particles", type=int, default=50, help="particles per track")
     parser.add_argument("--cycles", type=int, default=40, help="timed cycles per agent count")
+    parser.add_argument("--warmup", type=int, default=5, help="untimed cycles at the start of the timed run")
+    parser.add_argument("--grid", type=int, default=6, help="junctions per side of the synthetic grid map")
     parser.add_argument(
-        "--warmup", type=int, default=5, help="untimed cycles at the start of the timed run"
-    )
-    parser.add_argument(
-        "--grid", type=int, default=6, help="junctions per side of the synthetic grid map"
+        "--block",
+        type=int,
+        default=10,
+        help="cycles core and reference run in turn (1: they alternate every cycle)",
     )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--json", dest="json_out", default=None, help="write the results as JSON here"
-    )
+    parser.add_argument("--json", dest="json_out", default=None, help="write the results as JSON here")
 
 
-def _time(predictor: Predictor, lists: list, warmup: int) -> tuple[np.ndarray, np.ndarray]:
-    """Wall-clock and thread CPU milliseconds per timed cycle (CPU time tells a busy machine
-    from a slow core: other processes inflate the first, hardly the second)."""
-    for ol in lists:
-        predictor.step(ol.objects, ol.stamp)
-    wall, cpu = [], []
-    for k, ol in enumerate(ol.model_copy(update={"stamp": ol.stamp + 1000.0}) for ol in lists):
-        w0, c0 = time.perf_counter(), time.thread_time()
-        predictor.step(ol.objects, ol.stamp)
-        if k >= warmup:
-            wall.append((time.perf_counter() - w0) * 1e3)
-            cpu.append((time.thread_time() - c0) * 1e3)
-    return np.array(wall), np.array(cpu)
+def _time(
+    predictors: tuple[Predictor, ...], lists: list, warmup: int, block: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per predictor, wall-clock and thread CPU milliseconds per timed cycle (CPU time tells a
+    busy machine from a slow core: other processes inflate the first, hardly the second).
+    The predictors take turns, ``block`` cycles each, on the same cycles (the one starting a
+    turn rotates), so that all of them meet the same machine state within about a second."""
+    for predictor in predictors:
+        for ol in lists:
+            predictor.step(ol.objects, ol.stamp)
+    timed = [ol.model_copy(update={"stamp": ol.stamp + 1000.0}) for ol in lists]
+    n = len(predictors)
+    wall: list[list[float]] = [[] for _ in range(n)]
+    cpu: list[list[float]] = [[] for _ in range(n)]
+    for b, k0 in enumerate(range(0, len(timed), block)):
+        for i in [(b + j) % n for j in range(n)]:
+            for k in range(k0, min(k0 + block, len(timed))):
+                w0, c0 = time.perf_counter(), time.thread_time()
+                predictors[i].step(timed[k].objects, timed[k].stamp)
+                if k >= warmup:
+                    wall[i].append((time.perf_counter() - w0) * 1e3)
+                    cpu[i].append((time.thread_time() - c0) * 1e3)
+    return [(np.array(w), np.array(c)) for w, c in zip(wall, cpu, strict=True)]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,10 +75,13 @@ def run(args: argparse.Namespace) -> int:
         f"grid map {args.grid}x{args.grid}: {len(lanes.lanes)} lanes, {waypoints} waypoints; "
         f"{args.particles} particles, {args.warmup}+{args.cycles} cycles at 10 Hz, warm caches"
     )
-    print("ms per cycle, wall clock; cpu: p50 of the thread's CPU time; ratio: ref p50 / core p50")
+    print(
+        f"core and reference in turns of {args.block} cycles; ms per cycle, wall clock; ratio: ref p50 / core p50; "
+        "cpu: p50 of the thread's CPU time, and its ratio"
+    )
     print(
         f"{'agents':>6} {'modes':>6} {'core p50':>9} {'core p99':>9} "
-        f"{'ref p50':>9} {'ref p99':>9} {'ratio':>6} {'core cpu':>9} {'ref cpu':>9}"
+        f"{'ref p50':>9} {'ref p99':>9} {'ratio':>6} {'core cpu':>9} {'ref cpu':>9} {'ratio':>6}"
     )
     results: dict[str, dict] = {}
     for n in [int(a) for a in args.agents.split(",") if a.strip()]:
@@ -70,11 +89,8 @@ def run(args: argparse.Namespace) -> int:
         lists = [traffic.objects(0.1 * k) for k in range(args.warmup + args.cycles)]
         core = Predictor(params, build_graph(lanes, None, params))
         ref = ReferencePredictor(params, build_graph(lanes, None, params))
-        core_ms, core_cpu = _time(core, lists, args.warmup)
-        ref_ms, ref_cpu = _time(ref, lists, args.warmup)
-        modes = sum(
-            len(a.modes) for a in core.step(lists[-1].objects, lists[-1].stamp + 1000.1).agents
-        )
+        (core_ms, core_cpu), (ref_ms, ref_cpu) = _time((core, ref), lists, args.warmup, args.block)
+        modes = sum(len(a.modes) for a in core.step(lists[-1].objects, lists[-1].stamp + 1000.1).agents)
         row = {
             "core_ms": {
                 "p50": float(np.percentile(core_ms, 50)),
@@ -84,13 +100,17 @@ def run(args: argparse.Namespace) -> int:
                 "p50": float(np.percentile(ref_ms, 50)),
                 "p99": float(np.percentile(ref_ms, 99)),
             },
+            "core_cpu_ms": {"p50": float(np.median(core_cpu))},
+            "reference_cpu_ms": {"p50": float(np.median(ref_cpu))},
         }
         row["ratio"] = row["reference_ms"]["p50"] / row["core_ms"]["p50"]
+        row["cpu_ratio"] = row["reference_cpu_ms"]["p50"] / row["core_cpu_ms"]["p50"]
         results[str(n)] = row
         print(
             f"{n:>6} {modes:>6} {row['core_ms']['p50']:>9.2f} {row['core_ms']['p99']:>9.2f} "
             f"{row['reference_ms']['p50']:>9.2f} {row['reference_ms']['p99']:>9.2f} "
-            f"{row['ratio']:>6.1f} {np.median(core_cpu):>9.2f} {np.median(ref_cpu):>9.2f}"
+            f"{row['ratio']:>6.1f} {row['core_cpu_ms']['p50']:>9.2f} "
+            f"{row['reference_cpu_ms']['p50']:>9.2f} {row['cpu_ratio']:>6.1f}"
         )
     if args.json_out:
         Path(args.json_out).write_text(json.dumps({"agents": results}, indent=2))

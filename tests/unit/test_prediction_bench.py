@@ -4,14 +4,16 @@ import argparse
 import json
 
 from giveway.bench import prediction as bench
+from giveway.schemas.v1 import ObjectList
 
 
 def test_bench_json_has_core_reference_and_ratio(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)
     out = tmp_path / "bench.json"
-    args = parser.parse_args(["--agents", "3,6", "--cycles", "3", "--warmup", "1", "--grid", "3",
-                              "--particles", "10", "--json", str(out)])
+    args = parser.parse_args(
+        ["--agents", "3,6", "--cycles", "3", "--warmup", "1", "--grid", "3", "--particles", "10", "--json", str(out)]
+    )
     assert bench.run(args) == 0
     data = json.loads(out.read_text())
     assert set(data["agents"]) == {"3", "6"}
@@ -20,3 +22,36 @@ def test_bench_json_has_core_reference_and_ratio(tmp_path, capsys):
             assert 0.0 < row[key]["p50"] <= row[key]["p99"]
         assert row["ratio"] == row["reference_ms"]["p50"] / row["core_ms"]["p50"]
     assert "ratio" in capsys.readouterr().out
+
+
+class _Recorder:
+    """Stands in for a predictor: logs which cycle stamps it steps through, and when."""
+
+    def __init__(self, name: str, log: list) -> None:
+        self.name, self.log = name, log
+
+    def step(self, objects, now):
+        self.log.append((self.name, now))
+
+
+def test_bench_times_core_and_reference_on_the_same_cycles_in_turns():
+    lists = [ObjectList(stamp=float(k), objects=[]) for k in range(7)]
+    log: list = []
+    core, ref = _Recorder("core", log), _Recorder("ref", log)
+    (core_ms, core_cpu), (ref_ms, ref_cpu) = bench._time((core, ref), lists, warmup=2, block=3)
+    untimed, timed = log[:14], log[14:]
+    # Each drives the whole run once untimed first.
+    assert untimed == [("core", float(k)) for k in range(7)] + [("ref", float(k)) for k in range(7)]
+    # Then the same cycles 1000 s later, in turns of 3 cycles, the one starting a turn alternating.
+    turns = [
+        ("core", [0, 1, 2]),
+        ("ref", [0, 1, 2]),
+        ("ref", [3, 4, 5]),
+        ("core", [3, 4, 5]),
+        ("core", [6]),
+        ("ref", [6]),
+    ]
+    assert timed == [(name, 1000.0 + k) for name, ks in turns for k in ks]
+    # Every cycle but the warm-up ones is timed, for both.
+    for times in (core_ms, core_cpu, ref_ms, ref_cpu):
+        assert len(times) == 5 and (times >= 0.0).all()
