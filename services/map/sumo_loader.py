@@ -50,6 +50,8 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
     link_kinds: dict[str, set[str]] = {}
     # A main-road lane may give way on one link only (its left turn): the line names those links.
     minor_links: dict[str, list[str]] = {}
+    # The incoming lanes whose links the junction lets go before those minor links.
+    priority_lanes: dict[str, set[str]] = {}
     for edge in net.getEdges(withInternal=True):
         if edge.getFunction() in ("walkingarea", "crossing"):
             continue
@@ -75,6 +77,7 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
                 elif conn.getState() in MINOR_STATES:
                     kinds.add(MINOR_STATES[conn.getState()])
                     links.append(target)
+                    priority_lanes.setdefault(lane_id, set()).update(_prohibitor_lanes(conn))
             successors[lane_id] = succ
             if kinds and edge.getFunction() != "internal":
                 link_kinds[lane_id] = kinds
@@ -129,6 +132,11 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
                 kind=kind,
                 source=lane_id,
                 yield_links=None if set(links) == set(successors[lane_id]) else links,
+                # a traffic light's line has no fixed priority; a line whose junction names no
+                # prohibitor is left unknown rather than "gives way to nobody"
+                right_of_way_lanes=tuple(sorted(priority_lanes[lane_id] & shapes.keys()))
+                if kind != "traffic_light" and priority_lanes.get(lane_id)
+                else None,
             )
         )
 
@@ -139,3 +147,14 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
         warnings.append(f"{path.name}: no link gives way anywhere (all major, right-before-left or unregulated)")
     map_id = path.name.removesuffix(".xml").removesuffix(".net")[:128] or "map"
     return MapModel(map_id=map_id, lanes=lanes, stop_lines=stops, warnings=warnings, source_format="sumo")
+
+
+def _prohibitor_lanes(conn) -> set[str]:
+    """The incoming lanes of the links that the junction lets go before ``conn`` (its
+    ``<request response>`` bits, through sumolib's ``Node.forbids``)."""
+    node = conn.getFrom().getToNode()
+    return {
+        other.getFromLane().getID()
+        for other in node.getConnections()
+        if other is not conn and node.forbids(other, conn)
+    }

@@ -431,7 +431,11 @@ def agent_paths(
     kinds = set(params.yield_kinds)
     give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
     slow = [not skip[i] and abs(obj.object.v) < params.slow_agent_threshold for i, obj in enumerate(objects)]
-    waiting = [slow[i] and _waiting_at_own_line(obj, give_way_lanes, params) for i, obj in enumerate(objects)]
+    # lanes that ego's line gives way to, where the map says: a car waiting there goes before ego
+    over_ego = None if area.stop_line.right_of_way_lanes is None else set(area.stop_line.right_of_way_lanes)
+    waiting = [
+        slow[i] and _waiting_at_own_line(obj, give_way_lanes, over_ego, params) for i, obj in enumerate(objects)
+    ]
     queued = _queued_at_own_line(objects, slow, waiting, index, params)
     slow = [s and (not w or q) for s, w, q in zip(slow, waiting, queued, strict=True)]
     for i in _blocked_by_ego(objects, slow, ego, index, params):
@@ -479,8 +483,16 @@ def point_list(points: "Sequence[Point] | np.ndarray") -> Sequence[Point]:
 
 
 def _waiting_at_own_line(
-    obj: PredictedObject, give_way_lanes: dict[str, StopLine], params: DeciderParams
+    obj: PredictedObject,
+    give_way_lanes: dict[str, StopLine],
+    over_ego: set[str] | None,
+    params: DeciderParams,
 ) -> bool:
+    """A slow agent near a give-way line of its own keeps waiting there, unless ego's line
+    gives way to that lane: then the agent goes as soon as its own priority traffic has
+    passed, ego or no ego. A main-road car waiting in the crossroads for oncoming traffic
+    before its left turn was taken to stay, and took its gap as ego crossed in front of it
+    (crossroads episode 1034: a collision)."""
     if params.slow_agent_stop_line_distance <= 0.0:
         return False
     o = obj.object
@@ -488,6 +500,7 @@ def _waiting_at_own_line(
         line = give_way_lanes.get(lane)
         if (
             line is not None
+            and (over_ego is None or line.lane not in over_ego)
             and math.hypot(line.pose.x - o.x, line.pose.y - o.y)
             < params.slow_agent_stop_line_distance
         ):
