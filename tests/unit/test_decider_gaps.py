@@ -207,3 +207,19 @@ def test_a_car_at_its_own_line_queued_behind_one_in_the_junction_is_not_taken_to
         d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
         yielded[with_turner] = 30 in getattr(d.decision, "yield_to", [])
     assert yielded == {False: False, True: True}
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_car_at_its_own_line_is_taken_to_wait_only_if_ego_does_not_give_way_to_it(impl):
+    """The oncoming car stands at a give-way line of its own lane. Where the map does not say
+    who goes first, or says ego's line gives way to others only, it keeps its standing
+    prediction; where ego's line gives way to that lane, it goes as soon as its own priority
+    traffic allows, ego or no ego: re-predicted pulling away, and ego yields to it."""
+    yielded = {}
+    for over_ego in (None, ("in_1",), ("in_1", "in_2")):
+        sc = scenes.left_turn(oncoming_y=8.25, oncoming_speed=0.0)
+        sc.stop_lines = [scenes.stop_line("sl_left", sc.lanes["in_0"], right_of_way=over_ego)]
+        sc.stop_lines.append(scenes.stop_line("sl_oncoming", sc.lanes["in_2"]))
+        d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+        yielded[over_ego] = 30 in getattr(d.decision, "yield_to", [])
+    assert yielded == {None: False, ("in_1",): False, ("in_1", "in_2"): True}
