@@ -16,7 +16,8 @@ from giveway.runtime.config import RuntimeConfig
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.bridge_cli import decision_printer, verdict_line
-from giveway.sim.episode import WARMUP_LEAD, Episode, Trace
+from giveway.sim.episode import Episode, Trace
+from giveway.sim.record import decision_line
 from giveway.sim.stack import Stack
 
 
@@ -115,19 +116,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _recording(printer, record, episode):
-    """The printer, and each decision as one JSON line: its simulation time ``t`` [s], the
-    SUMO vehicle behind each track it names, and the message."""
+    """The printer, and each decision as one JSON line (giveway.sim.record.decision_line)."""
 
     def on_decision(msg) -> None:
         printer(msg)
-        ep = episode()
-        tracks = {a.track_id for a in getattr(msg.decision, "agents", [])}
-        names = {t: ep.vehicle_of(t) for t in sorted(tracks)} if ep is not None else {}
-        line = {
-            "t": round(msg.source_stamp - WARMUP_LEAD, 3),
-            "vehicles": names,
-            "message": msg.model_dump(mode="json"),
-        }
-        record.write(json.dumps(line) + "\n")
+        record.write(json.dumps(decision_line(msg, episode())) + "\n")
 
     return on_decision

@@ -4,6 +4,7 @@ import argparse
 import json
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from giveway.runtime.cli_args import add_params_arguments
@@ -12,6 +13,7 @@ from giveway.runtime.params import ParamsError
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.episode import POLICIES
+from giveway.sim.record import decision_line
 from giveway.sim.runner import report, run_policy, summarize
 
 
@@ -40,6 +42,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", metavar="DIR", help="write report.md and eval.png here")
     parser.add_argument(
         "--workdir", help="where networks and routes are built (default: a temporary folder)"
+    )
+    parser.add_argument(
+        "--pipeline-set",
+        action="append",
+        default=[],
+        metavar="SERVICE:KEY=VALUE",
+        help="a parameter of one of the giveway policy's services (prediction, decider, fsm), "
+        "e.g. decider:follow_time_threshold=2.0; after the closed loop's own settings; repeatable",
+    )
+    parser.add_argument(
+        "--decisions",
+        metavar="FILE",
+        help="write every YieldDecision of the giveway policy here, one JSON line each, "
+        "with its scenario and episode seed",
     )
     add_params_arguments(parser, str(sim_params.DEFAULT_PATH))
 
@@ -72,6 +88,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         params = sim_params.load(args.params, args.overrides)
     except ParamsError as exc:
+        print(f"giveway eval: {exc}", file=sys.stderr)
+        return 2
+    try:
+        settings = pipeline_settings(args.pipeline_set)
+    except ValueError as exc:
         print(f"giveway eval: {exc}", file=sys.stderr)
         return 2
     if args.noise not in params.noise:
@@ -108,7 +129,9 @@ def run(args: argparse.Namespace) -> int:
                     )
 
                 try:
-                    results = _run_one(policy, episodes, params, outdir, workdir, args.noise, done)
+                    results = _run_one(
+                        policy, episodes, params, outdir, workdir, args.noise, done, settings, args.decisions
+                    )
                 except RuntimeError as exc:
                     progress.stop()
                     print(f"giveway eval: policy {policy}: {exc}", file=sys.stderr)
@@ -126,15 +149,54 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_one(policy, episodes, params, outdir, workdir, noise, done):
+def pipeline_settings(overrides: list[str]) -> dict[str, tuple[str, ...]]:
+    """The closed loop's service settings with ``SERVICE:KEY=VALUE`` overrides appended (the
+    services apply their ``--set`` flags in order: the last one wins)."""
+    from giveway.sim.stack import SERVICE_SETTINGS
+
+    settings = dict(SERVICE_SETTINGS)
+    for item in overrides:
+        service, sep, assignment = item.partition(":")
+        if not sep or "=" not in assignment or service not in ("prediction", "decider", "fsm"):
+            raise ValueError(
+                f"--pipeline-set {item!r}: expected SERVICE:KEY=VALUE with SERVICE one of prediction, decider, fsm"
+            )
+        settings[service] = (*settings.get(service, ()), "--set", assignment)
+    return settings
+
+
+class DecisionLog:
+    """Every YieldDecision as one JSON line (giveway.sim.record.decision_line), tagged with
+    the episode that runs when it arrives."""
+
+    def __init__(self, path: Path) -> None:
+        self._file = path.open("w")
+        self._lock = threading.Lock()
+        self.episode = None
+
+    def started(self, episode) -> None:
+        with self._lock:
+            self.episode = episode
+
+    def __call__(self, msg) -> None:
+        with self._lock:
+            self._file.write(json.dumps(decision_line(msg, self.episode)) + "\n")
+
+    def close(self) -> None:
+        with self._lock:
+            self._file.close()
+
+
+def _run_one(policy, episodes, params, outdir, workdir, noise, done, settings, decisions_path):
     if policy != "giveway":
         return run_policy(policy, episodes, params, outdir, noise=noise, on_result=done)
     from giveway.sim.pipeline import PipelineLink
     from giveway.sim.stack import Stack
 
-    with Stack(workdir / "logs") as stack:
+    log = DecisionLog(Path(decisions_path)) if decisions_path else None
+    with Stack(workdir / "logs", settings=settings) as stack:
         stack.start(episodes[0].net)
-        link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]))
+        link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]), on_decision=log)
         try:
             return run_policy(
                 policy,
@@ -145,6 +207,9 @@ def _run_one(policy, episodes, params, outdir, workdir, noise, done):
                 link=link,
                 noise=noise,
                 on_result=done,
+                on_start=log.started if log is not None else None,
             )
         finally:
             link.close()
+            if log is not None:
+                log.close()

@@ -24,6 +24,7 @@ def run_policy(
     clock: str = "lockstep",
     stamp_offset: float = 0.0,
     on_result: Callable[[Result], None] | None = None,
+    on_start: Callable[[Episode], None] | None = None,
 ) -> list[Result]:
     """Episodes in order; for ``giveway`` the map service follows the scenario's network."""
     results = []
@@ -38,7 +39,7 @@ def run_policy(
             if dead:
                 raise RuntimeError(f"pipeline processes died: {', '.join(dead)}")
         health = stack.dead if stack is not None else None
-        result = Episode(
+        episode = Episode(
             sc,
             policy,
             params,
@@ -48,7 +49,10 @@ def run_policy(
             noise=noise,
             stamp_base=stamp,
             health=health,
-        ).run()
+        )
+        if on_start is not None:
+            on_start(episode)
+        result = episode.run()
         stamp += params.bridge.max_episode_s + 300.0 + params.bridge.stamp_gap
         results.append(result)
         if on_result is not None:

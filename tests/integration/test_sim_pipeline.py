@@ -69,6 +69,8 @@ def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
             str(out),
             "--workdir",
             str(tmp_path / f"w{k}"),
+            "--decisions",
+            str(tmp_path / f"{k}.jsonl"),
             cwd=REPO,
         )
         assert done.returncode == 0, done.stderr[-3000:]
@@ -76,3 +78,10 @@ def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
     assert outs[0] == outs[1]
     episode = outs[0]["policies"]["giveway"]["per_episode"][0]
     assert episode["stale_steps"] == 0 and episode["steps"] > 100
+    # every decision of the run, tagged with its episode and readable without our code
+    log = [json.loads(line) for line in (tmp_path / "0.jsonl").read_text().splitlines()]
+    assert len([line for line in log if line["t"] >= 0]) > 100
+    assert {(line["scenario"], line["episode"]) for line in log} == {("left_turn", 1000)}
+    named = [line for line in log if line["vehicles"]]
+    assert named and all(isinstance(v, str) for line in named for v in line["vehicles"].values())
+    assert "committed" in {YieldDecision.model_validate(line["message"]).decision.kind for line in log}

@@ -245,3 +245,16 @@ def test_sim_yaml_loads_and_rejects_unknown_keys(tmp_path: Path):
     bad.write_text("bridge: {step_lenght: 0.2}\n")
     with pytest.raises(ValueError, match="step_lenght"):
         load(bad)
+
+
+def test_pipeline_set_appends_to_the_closed_loop_settings_and_rejects_what_it_cannot_place():
+    from giveway.sim.eval import pipeline_settings
+    from giveway.sim.stack import SERVICE_SETTINGS
+
+    got = pipeline_settings(["decider:follow_time_threshold=2.0", "prediction:particles=30"])
+    assert got["decider"] == (*SERVICE_SETTINGS["decider"], "--set", "follow_time_threshold=2.0")
+    assert got["prediction"] == ("--set", "particles=30")
+    assert got["fsm"] == SERVICE_SETTINGS["fsm"]
+    for bad in ("decider", "decider:follow_time_threshold", "router:x=1", "follow_time_threshold=2"):
+        with pytest.raises(ValueError, match="SERVICE:KEY=VALUE"):
+            pipeline_settings([bad])
