@@ -4,7 +4,8 @@ compute of every stage, the decider's reference ratio and memory per service.
 For each agent count it runs, in one process tree and one run:
 1. compute: prediction, decider and FSM cores on the synthetic scene (p50/p99 ms);
 2. end to end: ObjectList published → the BehaviorState answering it, through the
-   prediction, decider and fsm processes over a Zenoh router;
+   prediction, decider and fsm processes (Zenoh peers, linked directly; the router only
+   brokers discovery), with each process's CPU time and context switches per cycle;
 3. the floor: the same hops and payload sizes through plain relays doing no work;
 4. the decider's pure-Python reference on the same inputs (ratio, identical decisions);
 5. RSS of every service, sampled each second (growth = last / first sample after warm-up).
@@ -74,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
                 - sum(c["p50"] for c in compute.values()),
                 # [ms] per stage: the answer's first sight on the stage's input hop to its output hop
                 "stage_ms": {"pipeline": pipe.stage_percentiles(), "floor": floor.stage_percentiles()},
+                # per process per ObjectList: comparable across runs when the VM is loaded
+                "cpu_ms_per_cycle": pipe.cpu_ms_per_cycle,
+                "switches_per_cycle": pipe.switches_per_cycle,
             }
             for service, peak in pipe.peak_rss.items():
                 result["rss_mb"][service] = max(result["rss_mb"].get(service, 0.0), peak)
@@ -168,6 +172,10 @@ def print_table(result: dict, console: Console) -> None:
                 cells.append(f"{p:.1f} ({f:.1f})")
         stages.add_row(n, *cells)
     console.print(stages)
+    for n, row in result["agents"].items():
+        cpu, switches = row.get("cpu_ms_per_cycle", {}), row.get("switches_per_cycle", {})
+        console.print(f"{n} agents, per ObjectList, CPU ms (context switches): "
+                      + ", ".join(f"{s} {cpu[s]:.1f} ({switches.get(s, 0):.0f})" for s in cpu))
     console.print("peak RSS [MB]: " + ", ".join(f"{s} {v:.0f}" for s, v in result["rss_mb"].items()))
 
 

@@ -84,9 +84,10 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
                 seen_at[0][probe] = start
                 seen_at[-1][probe] = arrived
 
-    session.declare_subscriber(hop_keys[-1], on_back)
+    # on Zenoh's receiving thread, as the bench listens on the pipeline's hops
+    session.declare_subscriber(hop_keys[-1], zenoh.handlers.Callback(on_back, indirect=False))
     for i in range(1, len(HOPS) - 1):
-        session.declare_subscriber(hop_keys[i], on_hop(i))
+        session.declare_subscriber(hop_keys[i], zenoh.handlers.Callback(on_hop(i), indirect=False))
     publisher = session.declare_publisher(hop_keys[0])
     filler = bytes(max(sizes[0] - 8, 0))
     try:

@@ -6,6 +6,7 @@ receives the behaviour state that answers each object list (matched by the
 ``source_seq`` the chain carries) and records the time in between.
 """
 
+import os
 import threading
 import time
 from dataclasses import dataclass, field
@@ -13,6 +14,7 @@ from pathlib import Path
 
 import msgpack
 import numpy as np
+import zenoh
 
 from giveway.bench.scene import SyntheticScene
 from giveway.runtime import Node, RuntimeConfig
@@ -48,6 +50,9 @@ class RunResult:
     # [ms] per stage: first sight of the ObjectList's answer on the stage's input hop to
     # first sight on its output hop (the bench, ObjectList's publisher, stands for the first)
     stage_ms: dict[str, list[float]] = field(default_factory=dict)
+    # per service, over the measured cycles: CPU ms and context switches per ObjectList
+    cpu_ms_per_cycle: dict[str, float] = field(default_factory=dict)
+    switches_per_cycle: dict[str, float] = field(default_factory=dict)
 
     @property
     def dropped(self) -> int:
@@ -59,6 +64,23 @@ class RunResult:
     def stage_percentiles(self) -> dict[str, dict[str, float]]:
         return {s: {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99))}
                 for s, v in self.stage_ms.items() if v}
+
+
+def process_work(pid: int) -> tuple[float, int]:
+    """[s] CPU time (user + system, all threads) and context switches (all threads) of a
+    process so far. Per cycle, these stay comparable when the machine is loaded and its
+    latencies are not: a change that saves work or thread hand-offs shows here."""
+    with open(f"/proc/{pid}/stat") as stat:
+        fields = stat.read().rsplit(")", 1)[1].split()
+    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    switches = 0
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{task}/status") as status:
+                switches += sum(int(line.split()[1]) for line in status if "ctxt_switches" in line)
+        except OSError:  # a thread that ended meanwhile
+            continue
+    return cpu, switches
 
 
 def source_seq_of(data: bytes) -> int | None:
@@ -115,7 +137,9 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
         return record
 
     node.subscribe("behavior/state", on_state, ordered=False)
-    raw_subs = [node.session.declare_subscriber(node.keys.stream(p), size_of(p))
+    # on Zenoh's receiving thread, as the services' Node subscribes and the floor listens
+    raw_subs = [node.session.declare_subscriber(node.keys.stream(p),
+                                                zenoh.handlers.Callback(size_of(p), indirect=False))
                 for p in ("prediction/objects", "decision/yield", "behavior/state")]
     try:
         pubs["map/lanes"].put(lanes)
@@ -126,6 +150,7 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
         first_measured = int(warmup * rate)
         rss: list[dict[str, float]] = []
         next_at = time.perf_counter()
+        work_at_start: dict[str, tuple[float, int]] = {}
         for k in range(total):
             stamp = k * period
             objects = scene.objects(stamp)
@@ -134,6 +159,8 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
             pubs["ego/state"].put(scene.ego(stamp))
             started = time.perf_counter()
             seq = pubs["perception/objects"].put(objects)
+            if k == first_measured:
+                work_at_start = _work(stack)
             if k >= first_measured:
                 sent_at[seq] = started
             if k % max(int(rate), 1) == 0:
@@ -141,6 +168,9 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
             next_at += period
             time.sleep(max(0.0, next_at - time.perf_counter()))
         time.sleep(1.0)
+        work = {name: (cpu - work_at_start[name][0], switches - work_at_start[name][1])
+                for name, (cpu, switches) in _work(stack).items() if name in work_at_start}
+        cycles = max(total - first_measured, 1)
         for sub in raw_subs:
             sub.undeclare()
         with lock:
@@ -149,6 +179,20 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
                      "behavior/state": dict(arrived_at)}
         stages = {name: [(times[b][s] - times[a][s]) * 1e3 for s in sent_at if s in times[a] and s in times[b]]
                   for name, a, b in STAGES}
-        return RunResult(latencies, len(sent_at), sizes, rss, stack.rss_mb("VmHWM"), stages)
+        return RunResult(latencies, len(sent_at), sizes, rss, stack.rss_mb("VmHWM"), stages,
+                         {name: cpu * 1e3 / cycles for name, (cpu, _) in work.items()},
+                         {name: switches / cycles for name, (_, switches) in work.items()})
     finally:
         node.close()
+
+
+def _work(stack: Stack) -> dict[str, tuple[float, int]]:
+    # the router too (it only brokers discovery: the services' peers link directly) and
+    # this process, which publishes the scene and listens on every hop
+    work = {}
+    for name, pid in {**{n: p.pid for n, p in stack.procs.items()}, "bench": os.getpid()}.items():
+        try:
+            work[name] = process_work(pid)
+        except OSError:  # it exited: the run reports the missing answers
+            continue
+    return work

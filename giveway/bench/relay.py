@@ -27,7 +27,8 @@ def main() -> None:
         probe = sample.payload.to_bytes()[:8]
         publisher.put(probe + filler)
 
-    session.declare_subscriber(args.sub, on_sample)
+    # on Zenoh's receiving thread, as the services' Node subscribes
+    session.declare_subscriber(args.sub, zenoh.handlers.Callback(on_sample, indirect=False))
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())

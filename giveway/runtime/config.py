@@ -59,6 +59,12 @@ def zenoh_config(cfg: RuntimeConfig) -> zenoh.Config:
         zcfg.insert_json5("connect/exit_on_failure", "false")
     # The advanced publishers' caches (latched map streams) need timestamps.
     zcfg.insert_json5("timestamping/enabled", json.dumps({"router": True, "peer": True, "client": True}))
+    # Room for a whole large message in the data queue (default: 2 batches of 64 KB; a
+    # 100-agent PredictedObjects is 3, a 500-agent one 15): put() then hands it over at
+    # once instead of waiting, batch by batch, for the transmit thread to drain the queue
+    # (benchmarks/README.md: put p90 of a 940 KB message 10-12 ms -> 5-9 ms). 16 is
+    # Zenoh's maximum; batches are allocated only when used.
+    zcfg.insert_json5("transport/link/tx/queue/size/data", "16")
     return zcfg
 
 

@@ -179,10 +179,12 @@ class Node:
         """Decode every sample of ``path``; call ``handler(message, envelope)`` for valid ones.
         ``major`` picks a registered major version other than the pipeline's.
 
+        Samples are decoded, and without ``latest_only`` handled, on Zenoh's receiving
+        thread: a handler must not wait there for a query's replies.
         Invalid samples are rejected with the decoder's reason on Diagnostics. With
         ``ordered``, a sample whose seq is not above the last one from the same
         source is rejected as a duplicate or out of order. With ``latest_only``,
-        samples are decoded and handled on a worker thread that always takes the
+        samples are handled on a worker thread that always takes the
         newest one: when the handler is slower than the stream, the samples it
         could not reach in time are skipped and counted (``skipped/<path>``)
         instead of queueing up and making every later answer older. ``admit``
@@ -271,7 +273,12 @@ class Node:
                 recovery=zext.RecoveryConfig(heartbeat=True),
             )
         else:
-            sub = self.session.declare_subscriber(key, on_sample)
+            # Run on Zenoh's receiving thread (zenoh-python's default hands every sample to
+            # a Python thread of its own first: one more wake-up and context switch per
+            # sample and hop, on a machine where each costs). Only decoding, the node's
+            # handlers and non-blocking puts run there, never a query that waits for replies
+            # the same thread would have to receive.
+            sub = self.session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False))
         self._entities.append(sub)
 
     def _start_worker(self, name: str, mailbox: "_Mailbox", handle: Callable[[Arrival], None]) -> None:
@@ -280,6 +287,9 @@ class Node:
                 arrival = mailbox.take(timeout=0.2)
                 if arrival is not None:
                     handle(arrival)
+                    # Freed now, while idle, not when the next sample is taken: tearing
+                    # down a large message then delays the next answer.
+                    arrival = None
 
         thread = threading.Thread(target=loop, name=name, daemon=True)
         thread.start()

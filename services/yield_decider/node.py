@@ -28,6 +28,7 @@ class DeciderNode:
         self.stop_lines: StopLines | None = None
         self.lanes: MapLanes | None = None
         self.last_predictions: PredictedObjects | None = None
+        self._retired: PredictedObjects | None = None
         self.last_prediction_at = time.monotonic()  # the watchdog counts from start-up
         self.last_failsafe_at = -float("inf")
         # a new map or route: settle it (Node.settle) after the next decision, which
@@ -69,7 +70,9 @@ class DeciderNode:
         self.node.log.info("lanes", map=msg.map_id, count=len(msg.lanes))
 
     def _on_predictions(self, msg: PredictedObjects, _: Envelope) -> None:
-        self.last_predictions = msg
+        # The previous predictions are freed once the decision is out: tearing down their
+        # model tree costs 0.5 ms at 500 agents, kept off the answer's path.
+        self._retired, self.last_predictions = self.last_predictions, msg
         self.last_prediction_at = time.monotonic()
         inputs = DeciderInputs(msg, self.ego, self.route, self.stop_lines, self.lanes)
         missing, _reason = missing_inputs(inputs, self.params, msg.stamp)
@@ -84,6 +87,7 @@ class DeciderNode:
                 f"decision failed: {type(exc).__name__}: {exc}"[:500], [], msg.stamp
             )
         self.pub.put(decision)
+        self._retired = None
         self.node.diagnostics.count(f"decisions/{decision.decision.kind}")
         if self.unsettled and not self.stale:
             self.unsettled = False

@@ -94,3 +94,26 @@ def test_source_seq_is_read_from_the_encoded_answers(cycles):
 )
 def test_source_seq_of_anything_else_is_none(data):
     assert source_seq_of(data) is None
+
+
+def test_process_work_counts_cpu_and_context_switches_of_all_threads():
+    import os
+    import threading
+    import time
+
+    from giveway.bench.pipeline import process_work
+
+    cpu0, switches0 = process_work(os.getpid())
+
+    def burn() -> None:
+        deadline = time.thread_time() + 0.05
+        while time.thread_time() < deadline:
+            pass
+
+    worker = threading.Thread(target=burn)  # another thread's CPU time counts too
+    worker.start()
+    worker.join()
+    time.sleep(0.01)  # a voluntary context switch
+    cpu1, switches1 = process_work(os.getpid())
+    assert cpu1 - cpu0 >= 0.04
+    assert switches1 > switches0
