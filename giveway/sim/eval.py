@@ -152,14 +152,15 @@ def run(args: argparse.Namespace) -> int:
 def pipeline_settings(overrides: list[str]) -> dict[str, tuple[str, ...]]:
     """The closed loop's service settings with ``SERVICE:KEY=VALUE`` overrides appended (the
     services apply their ``--set`` flags in order: the last one wins)."""
-    from giveway.sim.stack import SERVICE_SETTINGS
+    from giveway.sim.stack import SERVICE_SETTINGS, SERVICES
 
+    names = [name for name, _ in SERVICES]
     settings = dict(SERVICE_SETTINGS)
     for item in overrides:
         service, sep, assignment = item.partition(":")
-        if not sep or "=" not in assignment or service not in ("prediction", "decider", "fsm"):
+        if not sep or "=" not in assignment or service not in names:
             raise ValueError(
-                f"--pipeline-set {item!r}: expected SERVICE:KEY=VALUE with SERVICE one of prediction, decider, fsm"
+                f"--pipeline-set {item!r}: expected SERVICE:KEY=VALUE with SERVICE one of {', '.join(names)}"
             )
         settings[service] = (*settings.get(service, ()), "--set", assignment)
     return settings
