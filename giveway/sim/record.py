@@ -8,9 +8,10 @@ from giveway.sim.episode import WARMUP_LEAD, Episode
 
 def decision_line(msg: YieldDecision, episode: Episode | None) -> dict[str, Any]:
     """One decision: its episode (scenario and seed), its simulation time ``t`` [s], the SUMO
-    vehicle behind each track it names, and the message as it went over the wire."""
+    vehicle behind each track it names, and the message as it went over the wire. Before any
+    episode (the services' start-up fail-safes) the episode's fields are None."""
     if episode is None:
-        return {"t": None, "vehicles": {}, "message": msg.model_dump(mode="json")}
+        return {"scenario": None, "episode": None, "t": None, "vehicles": {}, "message": msg.model_dump(mode="json")}
     tracks = {a.track_id for a in getattr(msg.decision, "agents", [])}
     return {
         "scenario": episode.scenario.name,

@@ -79,7 +79,10 @@ def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
     episode = outs[0]["policies"]["giveway"]["per_episode"][0]
     assert episode["stale_steps"] == 0 and episode["steps"] > 100
     # every decision of the run, tagged with its episode and readable without our code
-    log = [json.loads(line) for line in (tmp_path / "0.jsonl").read_text().splitlines()]
+    # (the decider's start-up fail-safes may reach the log before the episode starts)
+    lines = [json.loads(line) for line in (tmp_path / "0.jsonl").read_text().splitlines()]
+    log = [line for line in lines if line["episode"] is not None]
+    assert all(line["t"] is None and line["scenario"] is None for line in lines if line["episode"] is None)
     assert len([line for line in log if line["t"] >= 0]) > 100
     assert {(line["scenario"], line["episode"]) for line in log} == {("left_turn", 1000)}
     named = [line for line in log if line["vehicles"]]
