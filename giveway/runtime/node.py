@@ -147,6 +147,10 @@ class Node:
         self.keys = KeySpace(self.runtime.vehicle)
         self.log = log or Logger(service)
         self.lock = threading.RLock()
+        # notified after every handled sample, so a handler can wait for another stream's
+        # input (wait_for) while the node lock is free for that stream's handler
+        self._handled = threading.Condition(self.lock)
+        self._worker_threads: set[int] = set()
         self._seq_lock = threading.Lock()
         self.diagnostics = DiagnosticsBook(service)
         self._stop = threading.Event()
@@ -224,6 +228,7 @@ class Node:
                 except Exception as exc:  # a bug in one handler must not take the node down
                     self.reject(name, f"handler failed: {type(exc).__name__}: {exc}")
                     self.log.error("handler_failed", stream=name, trace=traceback.format_exc(limit=5))
+                self._handled.notify_all()
                 if timed:
                     # where a sample's time in this node goes: decoding and validating it,
                     # waiting for the worker and the node lock, the handler (publishing
@@ -283,6 +288,7 @@ class Node:
 
     def _start_worker(self, name: str, mailbox: "_Mailbox", handle: Callable[[Arrival], None]) -> None:
         def loop() -> None:
+            self._worker_threads.add(threading.get_ident())
             while not self._stop.is_set():
                 arrival = mailbox.take(timeout=0.2)
                 if arrival is not None:
@@ -294,6 +300,16 @@ class Node:
         thread = threading.Thread(target=loop, name=name, daemon=True)
         thread.start()
         self._threads.append(thread)
+
+    def wait_for(self, ready: Callable[[], bool], timeout: float) -> bool:
+        """From a ``latest_only`` handler: wait up to ``timeout`` [s] until ``ready()`` holds,
+        re-checked after every sample another handler took; True if it held. The node lock
+        is free meanwhile. Not on Zenoh's receiving thread: the sample waited for may have to
+        come in on that very thread."""
+        if threading.get_ident() not in self._worker_threads:
+            raise RuntimeError("Node.wait_for only works in a handler of a latest_only subscription")
+        with self._handled:
+            return self._handled.wait_for(ready, timeout)
 
     def reject(self, stream: str, reason: str) -> None:
         self.diagnostics.reject(stream, reason, time.time())
@@ -355,6 +371,23 @@ class Node:
         thread = threading.Thread(target=loop, name=f"{self.service}-timer", daemon=True)
         thread.start()
         self._threads.append(thread)
+
+    def after(self, delay: float, fn: Callable[[], None]) -> None:
+        """Call ``fn`` once, under the node lock, ``delay`` seconds from now (not once stopped)."""
+
+        def run() -> None:
+            if self._stop.is_set():
+                return
+            try:
+                with self.lock:
+                    fn()
+            except Exception as exc:
+                self.diagnostics.count("timer_failures")
+                self.log.error("timer_failed", error=repr(exc), trace=traceback.format_exc(limit=5))
+
+        timer = threading.Timer(delay, run)
+        timer.daemon = True
+        timer.start()
 
     def publish_diagnostics(self) -> None:
         snapshot: Diagnostics = self.diagnostics.snapshot(time.time())

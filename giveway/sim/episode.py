@@ -26,6 +26,10 @@ from giveway.sim.scenarios import Scenario
 
 WARMUP_LEAD = 60.0  # [s] pipeline time reserved before ego's departure for the warm-up frames
 WARMUP_FRAMES = 20  # clean lockstep frames after the pipeline is up: 2 s, above every hold time
+# [s] pipeline-time jump before those frames, above the decider's and the FSM's restart_gap
+# (5 s): both restart there, so however many frames the pipeline took to come up, the
+# episode starts from the same state
+WARMUP_RESTART_GAP = 10.0
 POLICIES = ("giveway", "never-yield", "always-stop", "sumo")
 STOPPING_STATES = frozenset(
     {
@@ -497,8 +501,11 @@ class Episode:
         that have not seen every input yet answer fail-safe; both depend on start-up timing.
         So ego's departure pose (with an empty ObjectList) is published at 10 Hz of pipeline
         time, up to ``WARMUP_LEAD`` before the departure, until an answer comes back whose
-        decision is not fail-safe; then ``WARMUP_FRAMES`` lockstep frames end just before the
-        departure, so every hold timer has run out and the episode starts from a settled state.
+        decision is not fail-safe; then, after a jump of ``WARMUP_RESTART_GAP`` in pipeline
+        time that restarts the decider and the FSM (how many frames came before must not
+        show, e.g. in the phase of the FSM's speed ramp), ``WARMUP_FRAMES`` lockstep frames
+        end just before the departure, so every hold timer has run out and the episode starts
+        from a settled state.
         A dead service ends the wait at once; no answer within ``startup_timeout`` is an error.
         """
         bp = self.params.bridge
@@ -520,7 +527,7 @@ class Episode:
             if dead:
                 raise RuntimeError(f"pipeline processes died: {', '.join(dead)}")
             stamp = first + 0.1 * k
-            if stamp >= t0 - 0.1 * (WARMUP_FRAMES + 1):
+            if stamp >= t0 - 0.1 * (WARMUP_FRAMES + 1) - WARMUP_RESTART_GAP:
                 raise RuntimeError("the pipeline answered only fail-safe during the whole warm-up")
             sent = time.monotonic()
             answer = link.wait_answer(frame(stamp), 0.2)

@@ -80,12 +80,20 @@ class FsmNode:
         self.started_at = time.monotonic()
         self.input_at = self.started_at  # monotonic arrival of the input behind pipeline_now
         self.pipeline_now = 0.0
+        self.parked: YieldDecision | None = None  # a decision waiting for its EgoState
         self._pub = self.node.publisher(BEHAVIOR)
         self.node.subscribe(EGO, self.on_ego)
         self.node.subscribe(DECISION, self.on_decision)
         self.node.every(1.0 / params.heartbeat_rate, self.on_tick)
 
     def _advance(self, stamp: float, mono: float) -> None:
+        if stamp - self.pipeline_now > self.params.restart_gap:
+            # Pipeline time jumped: what the machine remembers (the speed command's ramp, the
+            # stop line served, hold timers) belongs to another drive and would make this one
+            # depend on how the last ended; the first input after start-up lands here too.
+            self.state = FsmState()
+            self.node.diagnostics.count("restarts")
+            self.log.info("restart", gap=round(stamp - self.pipeline_now, 3))
         if stamp >= self.pipeline_now:
             self.pipeline_now = stamp
             self.input_at = mono
@@ -102,10 +110,38 @@ class FsmNode:
         mono = time.monotonic()
         self.ego, self.ego_at = msg, mono
         self._advance(msg.stamp, mono)
+        parked = self.parked
+        if parked is not None and not self._ego_behind(parked.source_stamp):
+            self.parked = None
+            self._step_decision(parked)
+
+    def _ego_behind(self, source_stamp: float) -> bool:
+        ego = self.ego
+        return ego is not None and 0.0 < source_stamp - ego.stamp <= self.params.ego_timeout
 
     def on_decision(self, msg: YieldDecision, env: Envelope) -> None:
+        """A decision is stepped with the EgoState of its instant (the objects' stamp): it
+        comes three hops after the objects and the EgoState one, yet on a loaded machine the
+        EgoState can still be later, and which arrived first must not change the step. So a
+        decision ahead of a recent EgoState is parked until that arrives or, at the latest,
+        for ``ego_sync_timeout``; a newer decision steps a parked one first."""
+        self.decision_at = time.monotonic()
+        if self.parked is not None:
+            self._release(self.parked)
+        if self._ego_behind(msg.source_stamp):
+            self.parked = msg
+            self.node.after(self.params.ego_sync_timeout, lambda: self._release(msg))
+            return
+        self._step_decision(msg)
+
+    def _release(self, msg: YieldDecision) -> None:
+        if self.parked is msg:
+            self.parked = None
+            self.node.diagnostics.count("ego_sync_timeout")
+            self._step_decision(msg)
+
+    def _step_decision(self, msg: YieldDecision) -> None:
         mono = time.monotonic()
-        self.decision_at = mono
         self._advance(msg.stamp, mono)
         speed, why = self._ego_speed(mono)
         if speed is None:

@@ -92,6 +92,22 @@ class FsmParams(BaseModel):
         le=10.0,
         description="[s] no EgoState for this long (local monotonic clock): stale, stop",
     )
+    restart_gap: float = Field(
+        gt=0.0,
+        le=600.0,
+        description=(
+            "[s] an input stamped this much after every earlier one (a simulator's next episode,"
+            " a replay, all inputs silent): the machine restarts as at start-up"
+        ),
+    )
+    ego_sync_timeout: float = Field(
+        ge=0.0,
+        le=1.0,
+        description=(
+            "[s] a decision newer than the latest EgoState waits this long (local monotonic"
+            " clock) for the EgoState of its instant"
+        ),
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> "FsmParams":

@@ -72,8 +72,16 @@ class DeciderNode:
     def _on_predictions(self, msg: PredictedObjects, _: Envelope) -> None:
         # The previous predictions are freed once the decision is out: tearing down their
         # model tree costs 0.5 ms at 500 agents, kept off the answer's path.
-        self._retired, self.last_predictions = self.last_predictions, msg
+        previous = self.last_predictions
+        if previous is not None and msg.stamp - previous.stamp > self.params.restart_gap:
+            # Pipeline time jumped: a hold or a pass-judge latch of another drive must not
+            # decide this one (the same stop line id comes back in a simulator's next episode).
+            self.state = DeciderState()
+            self.node.diagnostics.count("restarts")
+            self.node.log.info("restart", gap=round(msg.stamp - previous.stamp, 3))
+        self._retired, self.last_predictions = previous, msg
         self.last_prediction_at = time.monotonic()
+        self._await_ego(msg.source_stamp)
         inputs = DeciderInputs(msg, self.ego, self.route, self.stop_lines, self.lanes)
         missing, _reason = missing_inputs(inputs, self.params, msg.stamp)
         self.stale = set(missing)
@@ -92,6 +100,23 @@ class DeciderNode:
         if self.unsettled and not self.stale:
             self.unsettled = False
             self.node.settle()
+
+    def _await_ego(self, objects_stamp: float) -> None:
+        """Decide on the ego state of the objects' instant, not on whichever arrived first.
+
+        EgoState comes straight from localisation, the predictions a hop later, yet on a busy
+        machine the ego state of the same instant can still be behind them; deciding on the
+        previous one would make the decision depend on scheduling. A recent ego state behind
+        the objects is waited for (up to ``ego_sync_timeout``); one that is missing or too old
+        to count is not, it gives FailSafe at once.
+        """
+
+        def behind() -> bool:
+            ego = self.ego
+            return ego is not None and 0.0 < objects_stamp - ego.stamp <= self.params.max_ego_age
+
+        if behind() and not self.node.wait_for(lambda: not behind(), self.params.ego_sync_timeout):
+            self.node.diagnostics.count("ego_sync_timeout")
 
     def _failsafe(self, reason: str, missing: list[str], stamp: float) -> YieldDecision:
         last = self.last_predictions

@@ -245,6 +245,22 @@ class DeciderParams(BaseModel):
         le=10.0,
         description="[s] ego state stamp further than this from the prediction stamp: fail safe",
     )
+    restart_gap: float = Field(
+        gt=0.0,
+        le=600.0,
+        description=(
+            "[s] predictions stamped this much after the previous ones (a simulator's next"
+            " episode, a replay, an outage): the decision's memory restarts as at start-up"
+        ),
+    )
+    ego_sync_timeout: float = Field(
+        ge=0.0,
+        le=1.0,
+        description=(
+            "[s] predictions newer than the latest ego state wait this long (local monotonic"
+            " clock) for the ego state of their instant"
+        ),
+    )
     prediction_timeout: float = Field(
         gt=0.0,
         le=60.0,

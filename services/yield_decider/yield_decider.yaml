@@ -44,5 +44,7 @@ emergency_deceleration: 6.0        # [m/s²]
 committed_min_speed: 0.5           # [m/s]
 right_of_way_check: true
 max_ego_age: 0.5                   # [s]
+ego_sync_timeout: 0.1              # [s]
+restart_gap: 5.0                   # [s]
 prediction_timeout: 0.5            # [s]
 failsafe_period: 0.5               # [s]

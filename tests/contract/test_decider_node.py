@@ -217,3 +217,65 @@ def test_malformed_and_wrong_version_inputs_are_rejected_and_silence_fails_safe(
         120.0, lambda: h.publish_cycle(120.0), lambda d: d.decision.kind != "fail_safe"
     )
     assert d.decision.kind == "yield" and d.decision.yield_to == [3]
+
+
+def test_predictions_ahead_of_their_ego_state_are_decided_on_that_ego_state(decider) -> None:
+    proc, h = decider
+    h.publish_map_and_route()
+    d0 = h.until_decision(
+        101.0, lambda: h.publish_cycle(101.0), lambda d: d.decision.kind != "fail_safe"
+    )
+    # The predictions of 101.1 s overtake the ego state of 101.1 s, which is 3 m further on:
+    # the decision measures the line from the late ego state, not from the one of 101.0 s.
+    inputs = h.scene.inputs(101.1)
+    pose = inputs.ego.pose
+    moved = inputs.ego.model_copy(
+        update={
+            "stamp": 101.1,
+            "pose": pose.model_copy(
+                update={"x": pose.x + 3.0 * np.cos(pose.yaw), "y": pose.y + 3.0 * np.sin(pose.yaw)}
+            ),
+        }
+    )
+    h.pubs["prediction/objects"].put(inputs.predictions)
+    threading.Event().wait(0.03)
+    h.pubs["ego/state"].put(moved)
+    assert wait_until(lambda: h.decision_at(101.1) is not None, timeout=5)
+    d1 = h.decision_at(101.1)
+    assert d1.decision.distance_to_stop_line == pytest.approx(
+        d0.decision.distance_to_stop_line - 3.0, abs=0.05
+    ), (d0, d1)
+    # predictions whose ego state never comes are decided after ego_sync_timeout on the latest
+    h.pubs["prediction/objects"].put(h.scene.inputs(101.2).predictions)
+    assert wait_until(lambda: h.decision_at(101.2) is not None, timeout=5)
+    d2 = h.decision_at(101.2)
+    assert d2.decision.kind != "fail_safe"
+    assert d2.decision.distance_to_stop_line == pytest.approx(d1.decision.distance_to_stop_line)
+    assert wait_until(
+        lambda: (d := h.last_diag()) is not None and d.counters.get("ego_sync_timeout", 0) >= 1,
+        timeout=5,
+    ), h.last_diag()
+
+
+def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider) -> None:
+    proc, h = decider
+    h.publish_map_and_route()
+
+    def publish(stamp: float, speed: float, agents: bool) -> None:
+        inputs = h.scene.inputs(stamp)
+        h.pubs["ego/state"].put(inputs.ego.model_copy(update={"stamp": stamp, "speed": speed}))
+        preds = inputs.predictions
+        h.pubs["prediction/objects"].put(preds if agents else preds.model_copy(update={"objects": []}))
+
+    # 12 m/s this close to the line, nothing in sight: past the pass-judge line, latched
+    d = h.until_decision(
+        101.0, lambda: publish(101.0, 12.0, False), lambda d: d.decision.kind != "fail_safe"
+    )
+    assert d.decision.kind == "committed", d
+    # 19 s later (a simulator's next episode at the same line) ego comes at 4 m/s with A3 on
+    # its way: a latch carried over would let ego go ("committed"); restarted, it yields.
+    d = h.until_decision(120.0, lambda: publish(120.0, 4.0, True))
+    assert d.decision.kind == "yield" and d.decision.yield_to == [3], d
+    assert wait_until(
+        lambda: (x := h.last_diag()) is not None and x.counters.get("restarts", 0) >= 1, timeout=5
+    ), h.last_diag()

@@ -247,3 +247,57 @@ def test_fail_safe_variant_and_missing_ego_state_stop(fsm) -> None:
     ), s
     assert s.stop_distance == pytest.approx(29.0) and s.target_speed == 0.0
     assert proc.poll() is None
+
+
+def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    for seq in range(1, 11):
+        c.cycle(Clear(stop_line="L3", distance_to_stop_line=80.0), seq, speed=0.0)
+        time.sleep(0.1)
+    assert wait_until(
+        lambda: bool(c.with_seq(10)) and c.with_seq(10)[0].state == "Forward", timeout=5
+    )
+    # The decision of the next instant overtakes that instant's EgoState (ego at 6 m/s then):
+    # stepped on 6 m/s (the command restarts from the measured speed), not on the 0 m/s before.
+    c.t = round(c.t + 0.1, 6)
+    clear = Clear(stop_line="L3", distance_to_stop_line=79.0)
+    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=c.t, source_seq=11, decision=clear))
+    time.sleep(0.03)
+    c.ego(6.0)
+    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
+    assert c.with_seq(11)[0].target_speed > 5.0, c.with_seq(11)[0]
+    # One whose EgoState never comes is stepped after ego_sync_timeout on the latest there is.
+    c.t = round(c.t + 0.1, 6)
+    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=c.t, source_seq=12, decision=clear))
+    assert wait_until(lambda: bool(c.with_seq(12)), timeout=5)
+    assert c.with_seq(12)[0].state == "Forward" and c.with_seq(12)[0].target_speed > 5.0
+    assert wait_until(
+        lambda: (d := c.latest_diag()) is not None and d.counters.get("ego_sync_timeout", 0) >= 1,
+        timeout=5,
+    ), c.latest_diag()
+    assert proc.poll() is None
+
+
+def test_a_jump_in_pipeline_time_restarts_the_machine(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    for seq in range(1, 11):
+        c.cycle(Clear(stop_line="L4", distance_to_stop_line=80.0), seq, speed=0.0)
+        time.sleep(0.1)
+    assert wait_until(
+        lambda: bool(c.with_seq(10)) and c.with_seq(10)[0].state == "Forward", timeout=5
+    )
+    # 100 s later ego drives at 3 m/s: restarted, the command starts from the measured speed;
+    # carried over, 100 s of acceleration from the old command would ask for cruise speed.
+    c.t = round(c.t + 100.0, 6)
+    c.ego(3.0)
+    c.decide(Clear(stop_line="L4", distance_to_stop_line=80.0), 11)
+    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
+    assert c.with_seq(11)[0].target_speed == pytest.approx(3.0), c.with_seq(11)[0]
+    assert wait_until(
+        # the first input, 100 s after the start-up's pipeline time 0, was a restart too
+        lambda: (d := c.latest_diag()) is not None and d.counters.get("restarts", 0) >= 2,
+        timeout=5,
+    ), c.latest_diag()
+    assert proc.poll() is None

@@ -98,3 +98,33 @@ def test_settle_collects_garbage_first_then_freezes_what_lives(router):
     finally:
         gc.unfreeze()
         gc.set_threshold(*threshold)
+
+
+def test_wait_for_lets_a_latest_only_handler_wait_for_another_streams_sample(router):
+    from giveway.schemas.v1 import ObjectList
+
+    egos: list[float] = []
+    waited: list[tuple[float, bool, float]] = []
+    with Node("wait_rx", RuntimeConfig(connect=[router])) as rx, \
+            Node("wait_tx", RuntimeConfig(connect=[router])) as tx:
+
+        def on_objects(msg: ObjectList, _env) -> None:
+            ok = rx.wait_for(lambda: bool(egos) and egos[-1] >= msg.stamp, timeout=5.0)
+            waited.append((msg.stamp, ok, egos[-1] if egos else -1.0))
+
+        rx.subscribe("ego/state", lambda m, _e: egos.append(m.stamp))
+        rx.subscribe("perception/objects", on_objects, latest_only=True)
+        ego_pub, objects_pub = tx.publisher("ego/state"), tx.publisher("perception/objects")
+        stamp = iter(range(1, 10_000))
+        assert wait_until(lambda: ego_pub.put(_ego(float(next(stamp)))) is not None and len(egos) >= 3,
+                          timeout=15)
+        # the objects of 500 s come first; their handler waits for the ego state of 500 s
+        objects_pub.put(ObjectList(stamp=500.0, objects=[]))
+        threading.Event().wait(0.2)
+        assert waited == [], "the handler did not wait"
+        ego_pub.put(_ego(500.0))
+        assert wait_until(lambda: bool(waited), timeout=5)
+        assert waited == [(500.0, True, 500.0)]
+        # not from a thread that may have to receive what it waits for
+        with pytest.raises(RuntimeError, match="latest_only"):
+            rx.wait_for(lambda: True, 0.1)
