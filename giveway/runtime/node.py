@@ -81,6 +81,10 @@ class Publisher:
         else:
             self._pub = node.session.declare_publisher(key)
         self._last: tuple[BaseModel, float | None] | None = None
+        # put and the periodic republish of latched data from the timer thread: without it a
+        # republish that read the old message could send it after a new one went out, and
+        # subscribers would hold the old one until the next republish
+        self._put_lock = threading.Lock()
         if stream.latched:
             # The advanced subscriber's history query can still race a subscriber that
             # appears while the publisher does (seen on loaded machines): latched data is
@@ -88,15 +92,21 @@ class Publisher:
             node.every(LATCH_REPUBLISH_S, self._republish)
 
     def _republish(self) -> None:
-        if self._last is not None:
-            message, stamp = self._last
-            self.put(message, stamp=stamp)
+        with self._put_lock:
+            if self._last is not None:
+                message, stamp = self._last
+                self._send(message, stamp)
 
     def put(self, message: BaseModel, *, stamp: float | None = None) -> int:
         if not isinstance(message, self.stream.model):
             raise TypeError(f"{self.key} carries {self.stream.schema}, not {type(message).__name__}")
-        if self.stream.latched:
+        if not self.stream.latched:
+            return self._send(message, stamp)
+        with self._put_lock:
             self._last = (message, stamp)
+            return self._send(message, stamp)
+
+    def _send(self, message: BaseModel, stamp: float | None) -> int:
         seq = next(self._seq)
         timed = self._node.log.enabled("debug")
         t0 = time.perf_counter() if timed else 0.0

@@ -50,6 +50,10 @@ class DeciderNode:
         self.ego = msg
 
     def _on_route(self, msg: EgoRoute, _: Envelope) -> None:
+        # The route is latched and republished periodically: keep the object we have (the
+        # core caches its frame by it) while the content is the same.
+        if self.route is not None and self.route == msg:
+            return
         self.route = msg
         self.unsettled = True
         self.node.log.info("route", waypoints=len(msg.waypoints), lanes=len(set(msg.lane_ids)))
