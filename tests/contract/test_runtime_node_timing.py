@@ -12,6 +12,7 @@ from conftest import wait_until
 from giveway.runtime import Node, RuntimeConfig
 from giveway.runtime.log import Logger
 from giveway.runtime.node import GC_YOUNG_THRESHOLD
+from giveway.schemas import decode_envelope
 from giveway.schemas.v1 import Dimensions, EgoState, Pose
 
 
@@ -128,3 +129,35 @@ def test_wait_for_lets_a_latest_only_handler_wait_for_another_streams_sample(rou
         # not from a thread that may have to receive what it waits for
         with pytest.raises(RuntimeError, match="latest_only"):
             rx.wait_for(lambda: True, 0.1)
+
+
+def test_a_republish_of_latched_data_never_goes_out_after_a_newer_message(router):
+    from giveway.schemas.v1 import EgoRoute
+
+    def route(stamp: float) -> EgoRoute:
+        return EgoRoute(stamp=stamp, waypoints=[(0.0, 0.0, 0.0), (10.0, 0.0, 0.0)], lane_ids=["a", "a"],
+                        arc_length=[0.0, 10.0])
+
+    sent: list[float] = []
+    with Node("latch_tx", RuntimeConfig(connect=[router])) as tx:
+        pub = tx.publisher("ego/route")
+        pub.put(route(1.0))
+        wire = pub._pub
+
+        class SlowWire:
+            """The put of the republish is slow (a preempted thread); what reaches the wire, in order."""
+
+            def put(self, data: bytes) -> None:
+                if threading.current_thread().name == "republish":
+                    threading.Event().wait(0.3)
+                wire.put(data)
+                sent.append(decode_envelope(data, EgoRoute).message.stamp)
+
+        pub._pub = SlowWire()
+        republish = threading.Thread(target=pub._republish, name="republish")
+        republish.start()
+        threading.Event().wait(0.05)
+        pub.put(route(2.0))  # the new route, while the republish of the old one is under way
+        republish.join()
+        pub._pub = wire
+    assert sent == [1.0, 2.0]
