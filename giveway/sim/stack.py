@@ -18,9 +18,19 @@ SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", 
 # so in the closed loop ego cruises at the urban limit with a brisker acceleration (ISO 15622's
 # 2 m/s², below the ego vehicle type's 2.6), as SUMO's own driver does; the decider's model of
 # ego's time costs gets the same figures.
+#
+# In the closed loop the EgoState of every step does come, so the decider and the FSM wait
+# for it as long as it takes (up to 1 s, not 0.1 s): on an overloaded machine (two
+# evaluations side by side) it can be more than 0.1 s behind, and a decision on the step
+# before would make the run depend on that.
 SERVICE_SETTINGS = {
-    "fsm": ("--set", "cruise_speed=13.89", "--set", "max_accel=2.0"),
-    "decider": ("--set", "ego_max_speed=13.89", "--set", "ego_acceleration=2.0"),
+    "fsm": (
+        "--set", "cruise_speed=13.89", "--set", "max_accel=2.0", "--set", "ego_sync_timeout=1.0",
+    ),
+    "decider": (
+        "--set", "ego_max_speed=13.89", "--set", "ego_acceleration=2.0",
+        "--set", "ego_sync_timeout=1.0",
+    ),
 }
 
 

@@ -138,6 +138,11 @@ class FsmNode:
         if self.parked is msg:
             self.parked = None
             self.node.diagnostics.count("ego_sync_timeout")
+            self.log.warning(
+                "ego_sync_timeout",
+                source_stamp=msg.source_stamp,
+                ego_stamp=None if self.ego is None else self.ego.stamp,
+            )
             self._step_decision(msg)
 
     def _step_decision(self, msg: YieldDecision) -> None:

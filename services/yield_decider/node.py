@@ -121,6 +121,13 @@ class DeciderNode:
 
         if behind() and not self.node.wait_for(lambda: not behind(), self.params.ego_sync_timeout):
             self.node.diagnostics.count("ego_sync_timeout")
+            ego = self.ego
+            self.node.log.warning(
+                "ego_sync_timeout",
+                objects_stamp=objects_stamp,
+                ego_stamp=None if ego is None else ego.stamp,
+                waited_s=self.params.ego_sync_timeout,
+            )
 
     def _failsafe(self, reason: str, missing: list[str], stamp: float) -> YieldDecision:
         last = self.last_predictions
