@@ -88,7 +88,7 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
     session.declare_subscriber(hop_keys[-1], zenoh.handlers.Callback(on_back, indirect=False))
     for i in range(1, len(HOPS) - 1):
         session.declare_subscriber(hop_keys[i], zenoh.handlers.Callback(on_hop(i), indirect=False))
-    publisher = session.declare_publisher(hop_keys[0])
+    publisher = session.declare_publisher(hop_keys[0], congestion_control=zenoh.CongestionControl.BLOCK)
     filler = bytes(max(sizes[0] - 8, 0))
     try:
         for relay in relays:

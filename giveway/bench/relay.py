@@ -19,7 +19,8 @@ def main() -> None:
     parser.add_argument("--size", type=int, required=True, help="[bytes] of the payload published")
     args = parser.parse_args()
     session = zenoh.open(zenoh_config(RuntimeConfig(connect=[args.connect])))
-    publisher = session.declare_publisher(args.pub)
+    # as the pipeline publishes (giveway.runtime.Publisher): block, never drop
+    publisher = session.declare_publisher(args.pub, congestion_control=zenoh.CongestionControl.BLOCK)
     filler = bytes(max(args.size - 8, 0))
 
     def on_sample(sample: zenoh.Sample) -> None:

@@ -79,7 +79,11 @@ class Publisher:
                 publisher_detection=True,
             )
         else:
-            self._pub = node.session.declare_publisher(key)
+            # Block, not drop, while the link's queue is full: Zenoh's default drops a sample
+            # that finds no room within 1 ms, and a large PredictedObjects on a loaded machine
+            # did (a lockstep step went unanswered). Receivers take the newest (latest_only),
+            # so a slow consumer costs freshness, never a silent loss.
+            self._pub = node.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
         self._last: tuple[BaseModel, float | None] | None = None
         # put and the periodic republish of latched data from the timer thread: without it a
         # republish that read the old message could send it after a new one went out, and
