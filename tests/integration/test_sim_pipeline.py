@@ -75,9 +75,10 @@ def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
         )
         assert done.returncode == 0, done.stderr[-3000:]
         outs.append(json.loads(out.read_text()))
-    assert outs[0] == outs[1]
-    episode = outs[0]["policies"]["giveway"]["per_episode"][0]
-    assert episode["stale_steps"] == 0 and episode["steps"] > 100
+    first, second = (o["policies"]["giveway"]["per_episode"][0] for o in outs)
+    assert outs[0] == outs[1], {k: (first[k], second[k]) for k in first if first[k] != second[k]}
+    episode = first
+    assert episode["stale_steps"] == 0 and episode["steps"] > 100, episode
     # every decision of the run, tagged with its episode and readable without our code
     # (the decider's start-up fail-safes may reach the log before the episode starts)
     lines = [json.loads(line) for line in (tmp_path / "0.jsonl").read_text().splitlines()]
