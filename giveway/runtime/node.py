@@ -375,12 +375,7 @@ class Node:
                     delay = 0.0
                 if self._stop.wait(delay):
                     return
-                try:
-                    with self.lock:
-                        fn()
-                except Exception as exc:
-                    self.diagnostics.count("timer_failures")
-                    self.log.error("timer_failed", error=repr(exc), trace=traceback.format_exc(limit=5))
+                self._call_timer(fn)
 
         thread = threading.Thread(target=loop, name=f"{self.service}-timer", daemon=True)
         thread.start()
@@ -390,18 +385,21 @@ class Node:
         """Call ``fn`` once, under the node lock, ``delay`` seconds from now (not once stopped)."""
 
         def run() -> None:
-            if self._stop.is_set():
-                return
-            try:
-                with self.lock:
-                    fn()
-            except Exception as exc:
-                self.diagnostics.count("timer_failures")
-                self.log.error("timer_failed", error=repr(exc), trace=traceback.format_exc(limit=5))
+            if not self._stop.is_set():
+                self._call_timer(fn)
 
         timer = threading.Timer(delay, run)
         timer.daemon = True
         timer.start()
+
+    def _call_timer(self, fn: Callable[[], None]) -> None:
+        """A timer's call, under the node lock: a failure is counted and logged, never raised."""
+        try:
+            with self.lock:
+                fn()
+        except Exception as exc:
+            self.diagnostics.count("timer_failures")
+            self.log.error("timer_failed", error=repr(exc), trace=traceback.format_exc(limit=5))
 
     def publish_diagnostics(self) -> None:
         snapshot: Diagnostics = self.diagnostics.snapshot(time.time())

@@ -72,6 +72,15 @@ class Client:
         self.ego(speed)
         self.decide(variant, seq)
 
+    def drive_to_forward(self, line: str, distance: float) -> None:
+        """Leave the start-up fail-safe stop: clear decisions 1-10 for longer than clear_hold."""
+        for seq in range(1, 11):
+            self.cycle(Clear(stop_line=line, distance_to_stop_line=distance), seq, speed=0.0)
+            time.sleep(0.1)
+        assert wait_until(
+            lambda: bool(self.with_seq(10)) and self.with_seq(10)[0].state == "Forward", timeout=5
+        )
+
     def last(self) -> BehaviorState | None:
         with self.lock:
             return self.states[-1] if self.states else None
@@ -157,12 +166,7 @@ def test_stale_decision_stops_at_the_last_known_line(fsm) -> None:
     proc, c = fsm
     assert wait_until(lambda: c.last() is not None, timeout=15)
     # The start-up fail-safe stop is left only after clear_hold of clear decisions.
-    for seq in range(1, 11):
-        c.cycle(Clear(stop_line="L9", distance_to_stop_line=50.0), seq, speed=0.0)
-        time.sleep(0.1)
-    assert wait_until(
-        lambda: bool(c.with_seq(10)) and c.with_seq(10)[0].state == "Forward", timeout=5
-    )
+    c.drive_to_forward("L9", 50.0)
     # Decisions stop; ego state keeps flowing.
     deadline = time.monotonic() + 5
     while time.monotonic() < deadline and not _fail_safe(c.last(), "stale decision"):
@@ -252,12 +256,7 @@ def test_fail_safe_variant_and_missing_ego_state_stop(fsm) -> None:
 def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> None:
     proc, c = fsm
     assert wait_until(lambda: c.last() is not None, timeout=15)
-    for seq in range(1, 11):
-        c.cycle(Clear(stop_line="L3", distance_to_stop_line=80.0), seq, speed=0.0)
-        time.sleep(0.1)
-    assert wait_until(
-        lambda: bool(c.with_seq(10)) and c.with_seq(10)[0].state == "Forward", timeout=5
-    )
+    c.drive_to_forward("L3", 80.0)
     # The decision of the next instant overtakes that instant's EgoState (ego at 6 m/s then):
     # stepped on 6 m/s (the command restarts from the measured speed), not on the 0 m/s before.
     c.t = round(c.t + 0.1, 6)
@@ -282,12 +281,7 @@ def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> 
 def test_a_jump_in_pipeline_time_restarts_the_machine(fsm) -> None:
     proc, c = fsm
     assert wait_until(lambda: c.last() is not None, timeout=15)
-    for seq in range(1, 11):
-        c.cycle(Clear(stop_line="L4", distance_to_stop_line=80.0), seq, speed=0.0)
-        time.sleep(0.1)
-    assert wait_until(
-        lambda: bool(c.with_seq(10)) and c.with_seq(10)[0].state == "Forward", timeout=5
-    )
+    c.drive_to_forward("L4", 80.0)
     # 100 s later ego drives at 3 m/s: restarted, the command starts from the measured speed;
     # carried over, 100 s of acceleration from the old command would ask for cruise speed.
     c.t = round(c.t + 100.0, 6)
