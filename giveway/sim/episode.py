@@ -454,6 +454,10 @@ class Episode:
                             f"t={t:6.1f} s  stale input: no answer from the pipeline "
                             f"({stats['stale']} steps), braking"
                         )
+                        if self.clock == "lockstep" and objects is not None:
+                            link.node.log.warning(
+                                "stale_step", t=round(t, 1), stamp=stamp, hops=link.hop_report(seq)
+                            )
                 else:
                     # the controller keeps the lane's limit, which no v1 stream carries to the FSM
                     command = min(

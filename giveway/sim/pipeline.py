@@ -9,6 +9,7 @@ from giveway.runtime.node import Node
 from giveway.schemas import Envelope
 from giveway.schemas.v1 import (
     BehaviorState,
+    Diagnostics,
     EgoRoute,
     EgoState,
     ObjectList,
@@ -17,6 +18,10 @@ from giveway.schemas.v1 import (
 )
 
 SERVICE = "sim_bridge"
+# The hops of one lockstep step, and the counters of each that tell where a step went:
+# what came in, was skipped or rejected, waited too long for ego, and went out.
+HOPS = ("prediction", "yield_decider", "fsm")
+HOP_COUNTERS = ("received/", "skipped/", "rejected/", "published/", "ego_sync_timeout", "restarts")
 
 
 class PipelineLink:
@@ -33,12 +38,14 @@ class PipelineLink:
         self.stop_lines: StopLines | None = None
         self.decision_kinds: dict[int, str] = {}  # source_seq -> decision kind, for the warm-up
         self._on_decision = on_decision
+        self._diagnostics: dict[str, Diagnostics] = {}
         self._state_pub = self.node.publisher("ego/state")
         self._route_pub = self.node.publisher("ego/route")
         self._objects_pub = self.node.publisher("perception/objects")
         self.node.subscribe("behavior/state", self._on_behavior)
         self.node.subscribe("decision/yield", self._on_yield, ordered=False)
         self.node.subscribe("map/stop_lines", self._on_stop_lines, ordered=False)
+        self.node.subscribe_diagnostics(self._on_diagnostics)
 
     def _on_behavior(self, msg: BehaviorState, env: Envelope) -> None:
         with self._cond:
@@ -63,6 +70,28 @@ class PipelineLink:
         with self._cond:
             self.stop_lines = msg
             self._cond.notify_all()
+
+    def _on_diagnostics(self, msg: Diagnostics, env: Envelope) -> None:
+        with self._cond:
+            self._diagnostics[msg.service] = msg
+
+    def hop_report(self, seq: int) -> str:
+        """Where the step that published ObjectList ``seq`` got to: whether its decision came
+        back, and each hop's stream counters (from its latest Diagnostics, at most a
+        diagnostics period old), so a step the pipeline never answered shows which hop kept it."""
+        with self._cond:
+            kind = self.decision_kinds.get(seq)
+            parts = [f"decision for seq {seq}: {kind or 'none'}"]
+            for service in HOPS:
+                diag = self._diagnostics.get(service)
+                if diag is None:
+                    parts.append(f"{service}: no diagnostics")
+                    continue
+                counters = " ".join(
+                    f"{name}={n}" for name, n in sorted(diag.counters.items()) if name.startswith(HOP_COUNTERS)
+                )
+                parts.append(f"{service} at {diag.stamp:.1f}: {counters}")
+        return "; ".join(parts)
 
     def publish_state(self, state: EgoState) -> None:
         self._state_pub.put(state)

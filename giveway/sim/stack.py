@@ -23,13 +23,24 @@ SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", 
 # for it as long as it takes (up to 1 s, not 0.1 s): on an overloaded machine (two
 # evaluations side by side) it can be more than 0.1 s behind, and a decision on the step
 # before would make the run depend on that.
+#
+# The closed loop runs in lockstep: simulated time stands still while the bridge waits, so the
+# services' wall-clock silence watchdogs (the FSM's decision_timeout and ego_timeout, the
+# decider's prediction_timeout) measure the simulator's speed, not the pipeline's health. A
+# slow step (a SUMO step on a loaded machine) would make them step the machine with a stale
+# input, whose output the bridge never applies (it waits for the answer carrying its step's
+# seq) but whose state the next steps inherit: the run would depend on wall-clock speed. They
+# are set above the bridge's lockstep_timeout (sim.yaml), which brakes ego on an unanswered
+# step and counts it stale instead.
+LOCKSTEP_WATCHDOG_S = 10.0
 SERVICE_SETTINGS = {
     "fsm": (
         "--set", "cruise_speed=13.89", "--set", "max_accel=2.0", "--set", "ego_sync_timeout=1.0",
+        "--set", f"decision_timeout={LOCKSTEP_WATCHDOG_S}", "--set", f"ego_timeout={LOCKSTEP_WATCHDOG_S}",
     ),
     "decider": (
         "--set", "ego_max_speed=13.89", "--set", "ego_acceleration=2.0",
-        "--set", "ego_sync_timeout=1.0",
+        "--set", "ego_sync_timeout=1.0", "--set", f"prediction_timeout={LOCKSTEP_WATCHDOG_S}",
     ),
 }
 

@@ -116,8 +116,14 @@ class FsmNode:
             self._step_decision(parked)
 
     def _ego_behind(self, source_stamp: float) -> bool:
-        ego = self.ego
-        return ego is not None and 0.0 < source_stamp - ego.stamp <= self.params.ego_timeout
+        """The latest EgoState is behind the decision's instant and that instant's is still
+        to come: it is recent in pipeline time, or localisation is alive (a jump in pipeline
+        time, e.g. a simulator's next episode, leaves the last one far behind)."""
+        ego, ego_at = self.ego, self.ego_at
+        if ego is None or ego_at is None or ego.stamp >= source_stamp:
+            return False
+        alive = time.monotonic() - ego_at <= self.params.ego_timeout
+        return alive or source_stamp - ego.stamp <= self.params.ego_timeout
 
     def on_decision(self, msg: YieldDecision, env: Envelope) -> None:
         """A decision is stepped with the EgoState of its instant (the objects' stamp): it

@@ -24,6 +24,7 @@ class DeciderNode:
         self.node = Node(SERVICE, runtime)
         self.state = DeciderState()
         self.ego: EgoState | None = None
+        self.ego_at = -float("inf")  # monotonic arrival of the latest EgoState
         self.route: EgoRoute | None = None
         self.stop_lines: StopLines | None = None
         self.lanes: MapLanes | None = None
@@ -47,7 +48,7 @@ class DeciderNode:
         self.node.diagnostics.set_stale(self.stale)
 
     def _on_ego(self, msg: EgoState, _: Envelope) -> None:
-        self.ego = msg
+        self.ego, self.ego_at = msg, time.monotonic()
 
     def _on_route(self, msg: EgoRoute, _: Envelope) -> None:
         # The route is latched and republished periodically: keep the object we have (the
@@ -110,16 +111,24 @@ class DeciderNode:
 
         EgoState comes straight from localisation, the predictions a hop later, yet on a busy
         machine the ego state of the same instant can still be behind them; deciding on the
-        previous one would make the decision depend on scheduling. A recent ego state behind
-        the objects is waited for (up to ``ego_sync_timeout``); one that is missing or too old
-        to count is not, it gives FailSafe at once.
+        previous one would make the decision depend on scheduling. The ego state is waited
+        for (up to ``ego_sync_timeout``) when the latest is behind the objects and either
+        recent in pipeline time (within ``max_ego_age``) or recently arrived (localisation
+        is alive: the objects are the first of a jump in pipeline time, e.g. a simulator's
+        next episode, and the old ego state would give FailSafe). One that is missing, or
+        old and silent, is not waited for: it gives FailSafe at once.
         """
 
-        def behind() -> bool:
-            ego = self.ego
-            return ego is not None and 0.0 < objects_stamp - ego.stamp <= self.params.max_ego_age
+        def caught_up() -> bool:
+            return self.ego is not None and self.ego.stamp >= objects_stamp
 
-        if behind() and not self.node.wait_for(lambda: not behind(), self.params.ego_sync_timeout):
+        ego = self.ego
+        if ego is None or caught_up():
+            return
+        alive = time.monotonic() - self.ego_at <= self.params.max_ego_age
+        if not alive and objects_stamp - ego.stamp > self.params.max_ego_age:
+            return
+        if not self.node.wait_for(caught_up, self.params.ego_sync_timeout):
             self.node.diagnostics.count("ego_sync_timeout")
             ego = self.ego
             self.node.log.warning(

@@ -257,6 +257,23 @@ def test_predictions_ahead_of_their_ego_state_are_decided_on_that_ego_state(deci
     ), h.last_diag()
 
 
+def test_predictions_after_a_jump_in_pipeline_time_wait_for_their_ego_state(decider) -> None:
+    proc, h = decider
+    h.publish_map_and_route()
+    h.until_decision(101.0, lambda: h.publish_cycle(101.0), lambda d: d.decision.kind != "fail_safe")
+    # A simulator's next episode: its first predictions overtake its first ego state. The
+    # ego state there is 19 s old in pipeline time, but localisation is alive (it arrived
+    # just now): decided on the ego state of 120 s, not FailSafe on the one of 101 s.
+    inputs = h.scene.inputs(120.0)
+    h.pubs["prediction/objects"].put(inputs.predictions)
+    threading.Event().wait(0.03)
+    h.pubs["ego/state"].put(inputs.ego.model_copy(update={"stamp": 120.0}))
+    assert wait_until(lambda: h.decision_at(120.0) is not None, timeout=5)
+    d = h.decision_at(120.0)
+    assert d.decision.kind == "yield" and d.decision.yield_to == [3], d.decision.reason
+    assert (x := h.last_diag()) is None or x.counters.get("ego_sync_timeout", 0) == 0, x
+
+
 def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider) -> None:
     proc, h = decider
     h.publish_map_and_route()
@@ -275,7 +292,7 @@ def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider) -> None:
     # 19 s later (a simulator's next episode at the same line) ego comes at 4 m/s with A3 on
     # its way: a latch carried over would let ego go ("committed"); restarted, it yields.
     d = h.until_decision(120.0, lambda: publish(120.0, 4.0, True))
-    assert d.decision.kind == "yield" and d.decision.yield_to == [3], d
+    assert d.decision.kind == "yield" and d.decision.yield_to == [3], d.decision.reason
     assert wait_until(
         lambda: (x := h.last_diag()) is not None and x.counters.get("restarts", 0) >= 1, timeout=5
     ), h.last_diag()

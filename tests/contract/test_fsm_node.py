@@ -278,6 +278,24 @@ def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> 
     assert proc.poll() is None
 
 
+def test_a_decision_after_a_jump_in_pipeline_time_waits_for_its_ego_state(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    c.drive_to_forward("L4", 80.0)
+    # A simulator's next episode, 100 s on: its first decision overtakes its first EgoState
+    # (3 m/s). Stepped on that one, the restarted command starts from 3 m/s; on the last
+    # one before the jump (0 m/s, 100 s old but just arrived) it would start from 0.
+    c.t = round(c.t + 100.0, 6)
+    clear = Clear(stop_line="L4", distance_to_stop_line=80.0)
+    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=c.t, source_seq=11, decision=clear))
+    time.sleep(0.03)
+    c.ego(3.0)
+    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
+    assert c.with_seq(11)[0].target_speed == pytest.approx(3.0), c.with_seq(11)[0]
+    assert (d := c.latest_diag()) is None or d.counters.get("ego_sync_timeout", 0) == 0, d
+    assert proc.poll() is None
+
+
 def test_a_jump_in_pipeline_time_restarts_the_machine(fsm) -> None:
     proc, c = fsm
     assert wait_until(lambda: c.last() is not None, timeout=15)

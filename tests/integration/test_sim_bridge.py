@@ -1,6 +1,7 @@
 """The bridge process over real Zenoh against a stand-in pipeline in the test (the real one is in test_sim_pipeline)."""
 
 import json
+import re
 import threading
 from pathlib import Path
 
@@ -145,6 +146,12 @@ def test_a_silent_pipeline_counts_stale_steps_and_ego_brakes(router, processes, 
         assert verdict["steps"] > 30
         assert verdict["steps"] - (40 - 22) <= verdict["stale_steps"] <= verdict["steps"]
         assert verdict["note"] == "episode limit reached" and not verdict["success"]
+        # the bridge says where the unanswered step got to: no decision, no prediction or
+        # decider behind it, and the counters of the stand-in (as "fsm") that fell silent
+        log = processes.log_of(proc)
+        assert "stale_step" in log and "decision for seq" in log, log[-2000:]
+        assert "prediction: no diagnostics" in log, log[-2000:]
+        assert re.search(r"fsm at [0-9.]+: .*published/behavior/state=[0-9]+", log), log[-2000:]
         assert wait_until(lambda: len(stand_in.states) > 30)
         with stand_in.lock:
             speeds = [s.speed for s in stand_in.states]

@@ -258,3 +258,22 @@ def test_pipeline_set_appends_to_the_closed_loop_settings_and_rejects_what_it_ca
     for bad in ("decider", "decider:follow_time_threshold", "router:x=1", "follow_time_threshold=2"):
         with pytest.raises(ValueError, match="SERVICE:KEY=VALUE"):
             pipeline_settings([bad])
+
+
+def test_the_closed_loops_settings_load_and_keep_wall_clock_watchdogs_out_of_lockstep():
+    from giveway.runtime.params import load_params
+    from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_YAML, FsmParams
+    from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_YAML, DeciderParams
+    from giveway.sim.stack import SERVICE_SETTINGS
+
+    def overrides(service: str) -> list[str]:
+        flags = SERVICE_SETTINGS[service]
+        return [v for k, v in zip(flags[::2], flags[1::2], strict=True) if k == "--set"]
+
+    fsm = load_params(FsmParams, FSM_YAML, overrides("fsm"))
+    decider = load_params(DeciderParams, DECIDER_YAML, overrides("decider"))
+    step_wait = load().bridge.lockstep_timeout
+    # a step slower than these (but answered within lockstep_timeout) would otherwise step the
+    # FSM on a stale input and make the lockstep run depend on the machine's speed
+    assert min(fsm.decision_timeout, fsm.ego_timeout, decider.prediction_timeout) > step_wait
+    assert fsm.cruise_speed == decider.ego_max_speed and fsm.max_accel == decider.ego_acceleration
