@@ -29,7 +29,12 @@ from giveway.services.prediction.synthetic import GridTraffic, grid_map
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--agents", default="10,50,100,200", help="comma-separated agent counts")
     parser.add_argument("--particles", type=int, default=50, help="particles per track")
-    parser.add_argument("--cycles", type=int, default=40, help="timed cycles per agent count")
+    parser.add_argument(
+        "--cycles",
+        type=int,
+        default=200,
+        help="timed cycles per agent count (p99 of fewer than 100 is their maximum)",
+    )
     parser.add_argument("--warmup", type=int, default=5, help="untimed cycles at the start of the timed run")
     parser.add_argument("--grid", type=int, default=6, help="junctions per side of the synthetic grid map")
     parser.add_argument(
