@@ -24,6 +24,23 @@ HOPS = ("prediction", "yield_decider", "fsm")
 HOP_COUNTERS = ("received/", "skipped/", "rejected/", "published/", "ego_sync_timeout", "restarts")
 
 
+def describe_hops(seq: int, decision_kind: str | None, diagnostics: dict[str, Diagnostics]) -> str:
+    """Whether the decision of the step that published ObjectList ``seq`` came back, and each
+    hop's stream counters from its latest Diagnostics (at most a diagnostics period old), so
+    a step the pipeline never answered shows which hop kept it."""
+    parts = [f"decision for seq {seq}: {decision_kind or 'none'}"]
+    for service in HOPS:
+        diag = diagnostics.get(service)
+        if diag is None:
+            parts.append(f"{service}: no diagnostics")
+            continue
+        counters = " ".join(
+            f"{name}={n}" for name, n in sorted(diag.counters.items()) if name.startswith(HOP_COUNTERS)
+        )
+        parts.append(f"{service} at {diag.stamp:.1f}: {counters}")
+    return "; ".join(parts)
+
+
 class PipelineLink:
     """One Zenoh node for a whole run (many episodes): sequence numbers keep rising across them."""
 
@@ -76,22 +93,9 @@ class PipelineLink:
             self._diagnostics[msg.service] = msg
 
     def hop_report(self, seq: int) -> str:
-        """Where the step that published ObjectList ``seq`` got to: whether its decision came
-        back, and each hop's stream counters (from its latest Diagnostics, at most a
-        diagnostics period old), so a step the pipeline never answered shows which hop kept it."""
+        """Where the step that published ObjectList ``seq`` got to (``describe_hops``)."""
         with self._cond:
-            kind = self.decision_kinds.get(seq)
-            parts = [f"decision for seq {seq}: {kind or 'none'}"]
-            for service in HOPS:
-                diag = self._diagnostics.get(service)
-                if diag is None:
-                    parts.append(f"{service}: no diagnostics")
-                    continue
-                counters = " ".join(
-                    f"{name}={n}" for name, n in sorted(diag.counters.items()) if name.startswith(HOP_COUNTERS)
-                )
-                parts.append(f"{service} at {diag.stamp:.1f}: {counters}")
-        return "; ".join(parts)
+            return describe_hops(seq, self.decision_kinds.get(seq), dict(self._diagnostics))
 
     def publish_state(self, state: EgoState) -> None:
         self._state_pub.put(state)

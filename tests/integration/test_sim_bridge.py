@@ -146,12 +146,10 @@ def test_a_silent_pipeline_counts_stale_steps_and_ego_brakes(router, processes, 
         assert verdict["steps"] > 30
         assert verdict["steps"] - (40 - 22) <= verdict["stale_steps"] <= verdict["steps"]
         assert verdict["note"] == "episode limit reached" and not verdict["success"]
-        # the bridge says where the unanswered step got to: no decision, no prediction or
-        # decider behind it, and the counters of the stand-in (as "fsm") that fell silent
+        # the bridge says where the unanswered step got to: no decision came back, and no
+        # prediction service is behind it (describe_hops' unit test checks the counters)
         log = processes.log_of(proc)
-        assert "stale_step" in log and "decision for seq" in log, log[-2000:]
-        assert "prediction: no diagnostics" in log, log[-2000:]
-        assert re.search(r"fsm at [0-9.]+: .*published/behavior/state=[0-9]+", log), log[-2000:]
+        assert re.search(r"stale_step .*decision for seq [0-9]+: none; prediction: no diagnostics", log), log[-2000:]
         assert wait_until(lambda: len(stand_in.states) > 30)
         with stand_in.lock:
             speeds = [s.speed for s in stand_in.states]

@@ -277,3 +277,26 @@ def test_the_closed_loops_settings_load_and_keep_wall_clock_watchdogs_out_of_loc
     # FSM on a stale input and make the lockstep run depend on the machine's speed
     assert min(fsm.decision_timeout, fsm.ego_timeout, decider.prediction_timeout) > step_wait
     assert fsm.cruise_speed == decider.ego_max_speed and fsm.max_accel == decider.ego_acceleration
+
+
+def test_a_stale_steps_report_names_each_hops_stream_counters():
+    from giveway.schemas.v1 import Diagnostics
+    from giveway.sim.pipeline import describe_hops
+
+    decider = Diagnostics(
+        stamp=12.34,
+        service="yield_decider",
+        counters={
+            "received/prediction/objects": 41,
+            "published/decision/yield": 40,
+            "decisions/yield": 40,
+            "ego_sync_timeout": 1,
+        },
+    )
+    text = describe_hops(7, None, {"yield_decider": decider})
+    assert text == (
+        "decision for seq 7: none; prediction: no diagnostics; yield_decider at 12.3: "
+        "ego_sync_timeout=1 published/decision/yield=40 received/prediction/objects=41; "
+        "fsm: no diagnostics"
+    )
+    assert describe_hops(8, "yield", {}).startswith("decision for seq 8: yield; ")
