@@ -99,7 +99,8 @@ def decode_envelope(
         )
     model, minor = VERSIONS[name, version[0]]
     stamp, seq, source = body["stamp"], body["seq"], body["source"]
-    if not isinstance(stamp, int | float) or isinstance(stamp, bool) or not (stamp == stamp) or abs(stamp) == float("inf"):
+    number = isinstance(stamp, int | float) and not isinstance(stamp, bool)
+    if not number or not (stamp == stamp) or abs(stamp) == float("inf"):
         raise SchemaError("<envelope>.stamp", f"expected a finite number, got {stamp!r}")
     if not isinstance(seq, int) or isinstance(seq, bool) or seq < 0:
         raise SchemaError("<envelope>.seq", f"expected a non-negative integer, got {seq!r}")

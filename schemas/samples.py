@@ -76,7 +76,10 @@ def _v1_samples() -> dict[str, BaseModel]:
             dimensions=v1.Dimensions(length=4.8, width=1.9, height=1.6),
         ),
         "EgoRoute": v1.EgoRoute(
-            stamp=12.5, waypoints=_WAYPOINTS, lane_ids=["a", "a", "a", "a", "a"], arc_length=[0.0, 5.0, 10.0, 15.0, 20.0]
+            stamp=12.5,
+            waypoints=_WAYPOINTS,
+            lane_ids=["a", "a", "a", "a", "a"],
+            arc_length=[0.0, 5.0, 10.0, 15.0, 20.0],
         ),
         "ObjectList": v1.ObjectList(stamp=12.5, objects=[car]),
         "PredictedObjects": v1.PredictedObjects(
@@ -95,7 +98,9 @@ def _v1_samples() -> dict[str, BaseModel]:
         ),
         "Diagnostics": v1.Diagnostics(
             stamp=1700000000.0, service="prediction", counters={"received/perception/objects": 10},
-            rejections=[v1.Rejection(stream="perception/objects", reason="payload.objects[0].x: finite number", stamp=1.0)],
+            rejections=[
+                v1.Rejection(stream="perception/objects", reason="payload.objects[0].x: finite number", stamp=1.0)
+            ],
             stale_inputs=["map/lanes"],
         ),
         "RouteRequest": v1.RouteRequest(from_lane="a", to_lane="b"),

@@ -63,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
     counts = [int(a) for a in str(args.agents).split(",") if a.strip()]
     results: dict[str, dict] = {}
     print(
-        f"{'agents':>7} {'core p50':>9} {'core p99':>9} {'ref p50':>9} {'ref p99':>9} {'ratio':>7}  decision   identical"
+        f"{'agents':>7} {'core p50':>9} {'core p99':>9} {'ref p50':>9} {'ref p99':>9} {'ratio':>7}"
+        "  decision   identical"
     )
     for n in counts:
         inputs = scenes.crowded(n, seed=args.seed + n).inputs()

@@ -42,7 +42,8 @@ class Logger:
             return
         now = time.time()
         if self._json:
-            line = json.dumps({"ts": now, "service": self.service, "level": level, "event": event, **fields}, default=str)
+            record = {"ts": now, "service": self.service, "level": level, "event": event, **fields}
+            line = json.dumps(record, default=str)
         else:
             stamp = time.strftime("%H:%M:%S", time.localtime(now)) + f".{int(now % 1 * 1000):03d}"
             kv = " ".join(f"{k}={_fmt(v)}" for k, v in fields.items())

@@ -274,7 +274,9 @@ class Node:
             with self._seq_lock:
                 previous = last_seq.get(env.source)
                 if ordered and previous is not None and env.seq <= previous:
-                    self.reject(name, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)")
+                    self.reject(
+                        name, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)"
+                    )
                     return
                 last_seq[env.source] = env.seq
                 problem = admit(env.message, env) if admit is not None else None

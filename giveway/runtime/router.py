@@ -22,13 +22,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = RuntimeConfig.from_sources(mode="router", listen=args.listen, connect=args.connect, zenoh_file=args.zenoh_file)
+    cfg = RuntimeConfig.from_sources(
+        mode="router", listen=args.listen, connect=args.connect, zenoh_file=args.zenoh_file
+    )
     log = Logger("router")
     session = zenoh.open(zenoh_config(cfg))
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    log.info("router_up", zid=str(session.info.zid()), listen=",".join(cfg.listen) or "default", connect=",".join(cfg.connect))
+    log.info(
+        "router_up",
+        zid=str(session.info.zid()),
+        listen=",".join(cfg.listen) or "default",
+        connect=",".join(cfg.connect),
+    )
     stop.wait()
     session.close()
     log.info("router_down")

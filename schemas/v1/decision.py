@@ -37,7 +37,9 @@ class AgentVerdict(Message):
     mode_index: Annotated[int, Field(ge=0)] | None = None
     mode_kind: ModeKind | None = None
     probability: Annotated[float, Field(ge=0.0, le=1.0)] | None = None
-    ttc: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = Field(default=None, description="[s] |t_n - t'_n|")
+    ttc: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] | None = Field(
+        default=None, description="[s] |t_n - t'_n|"
+    )
     lateral_gap: Finite | None = Field(default=None, description="[m] agent to ego box, ego frame")
     longitudinal_gap: Finite | None = Field(default=None, description="[m] agent to ego box, ego frame")
     conflict_arc_length: NonNegMeters | None = Field(default=None, description="[m] along ego's route")

@@ -3,10 +3,9 @@
 import argparse
 import sys
 
-from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
-
 from giveway.runtime.cli_args import add_params_arguments, add_runtime_arguments, runtime_from_args
 from giveway.runtime.params import ParamsError, load_params
+from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

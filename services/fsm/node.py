@@ -10,12 +10,11 @@ stop line or, without one, with a comfortable stop.
 
 import time
 
+from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import Envelope
 from giveway.schemas.v1 import BehaviorState, EgoState, YieldDecision
 from giveway.services.fsm.core import Decision, FsmState, Inputs, Leader, Outputs, transition
 from giveway.services.fsm.params import FsmParams
-
-from giveway.runtime import Node, RuntimeConfig
 
 DECISION = "decision/yield"
 EGO = "ego/state"

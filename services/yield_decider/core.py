@@ -11,6 +11,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+
+from giveway.geometry import wrap_angle
 from giveway.schemas.v1 import YieldDecision
 from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.decision import (
@@ -26,8 +28,6 @@ from giveway.services.yield_decider.decision import (
     decide_with,
 )
 from giveway.services.yield_decider.params import DeciderParams
-
-from giveway.geometry import wrap_angle
 
 __all__ = ["DeciderInputs", "DeciderState", "decide", "check_paths", "route_followers"]
 

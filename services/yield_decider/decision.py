@@ -12,6 +12,8 @@ from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
+
+from giveway import geometry
 from giveway.schemas.v1 import (
     AgentVerdict,
     Clear,
@@ -31,8 +33,6 @@ from giveway.schemas.v1 import (
 )
 from giveway.schemas.v2 import PredictedObject, PredictedObjects
 from giveway.services.yield_decider.params import DeciderParams
-
-from giveway import geometry
 
 # (t [s], x [m], y [m], yaw [rad], v [m/s]) as in schemas.v1.common.TimedPoint
 Point = tuple[float, float, float, float, float]
@@ -884,7 +884,10 @@ def _choose(
                 yield_to=ids,
                 min_ttc=min_ttc,
                 held=False,
-                reason=f"emergency past the pass-judge line: TTC {min_ttc:.2f} s < {params.emergency_ttc} s with {_ids(ids)}",
+                reason=(
+                    f"emergency past the pass-judge line: TTC {min_ttc:.2f} s < {params.emergency_ttc} s"
+                    f" with {_ids(ids)}"
+                ),
             )
             return variant, replace(
                 state,

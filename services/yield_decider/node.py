@@ -5,14 +5,13 @@ predictions stop, so downstream sees fail-safe, never silence."""
 import time
 import traceback
 
+from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import EgoRoute, EgoState, FailSafe, MapLanes, StopLines, YieldDecision
 from giveway.schemas.v2 import PredictedObjects
 from giveway.services.yield_decider import core
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState, missing_inputs
 from giveway.services.yield_decider.params import DeciderParams
-
-from giveway.runtime import Node, RuntimeConfig
 
 SERVICE = "yield_decider"
 PREDICTIONS = "prediction/objects"

@@ -3,8 +3,9 @@
 import math
 from pathlib import Path
 
-from giveway.schemas.v1 import StopLineKind
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from giveway.schemas.v1 import StopLineKind
 
 DEFAULT_PARAMS = Path(__file__).with_name("yield_decider.yaml")
 
@@ -24,7 +25,10 @@ class DeciderParams(BaseModel):
     conflict_zone_length: float = Field(
         gt=0.0,
         le=500.0,
-        description="[m] route stretch after the stop line that is checked for conflicts; the area stays active until ego is past it (at least the junction lanes)",
+        description=(
+            "[m] route stretch after the stop line that is checked for conflicts; the area stays"
+            " active until ego is past it (at least the junction lanes)"
+        ),
     )
     rear_distance: float = Field(
         ge=0.0, le=500.0, description="[m] route behind ego searched for behavioural intersects"

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from giveway import geometry
 from giveway.schemas.v1 import (
     Dimensions,
     EgoRoute,
@@ -22,8 +24,6 @@ from giveway.schemas.v1 import (
 )
 from giveway.schemas.v2 import Mode, PredictedObject, PredictedObjects
 from giveway.services.yield_decider.decision import DeciderInputs
-
-from giveway import geometry
 
 STAMP = 100.0
 HASH = "scenes00"

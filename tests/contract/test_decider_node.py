@@ -7,12 +7,12 @@ import msgpack
 import numpy as np
 import pytest
 from conftest import wait_until
+
+from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import STREAMS, encode, samples
 from giveway.schemas.v1 import Diagnostics, YieldDecision
 from giveway.schemas.v1.common import MAX_AGENTS
 from giveway.services.yield_decider import scenes
-
-from giveway.runtime import Node, RuntimeConfig
 
 SERVICE = "yield_decider"
 

@@ -7,6 +7,8 @@ import time
 import msgpack
 import pytest
 from conftest import wait_until
+
+from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import encode
 from giveway.schemas.registry import STREAMS
 from giveway.schemas.v1 import (
@@ -20,8 +22,6 @@ from giveway.schemas.v1 import (
     Yield,
     YieldDecision,
 )
-
-from giveway.runtime import Node, RuntimeConfig
 
 
 class Client:

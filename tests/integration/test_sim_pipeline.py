@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from giveway.schemas.v1 import YieldDecision
 
 REPO = Path(__file__).resolve().parents[2]

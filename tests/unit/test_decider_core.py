@@ -6,12 +6,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
+from giveway.runtime.params import load_params
 from giveway.schemas.v2 import PredictedObjects
 from giveway.services.yield_decider import core, scenes
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
-
-from giveway.runtime.params import load_params
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
 NOW = scenes.STAMP

@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+
+from giveway.runtime.params import load_params
 from giveway.services.yield_decider import core, reference, scenes
 from giveway.services.yield_decider.decision import (
     DeciderState,
@@ -14,8 +16,6 @@ from giveway.services.yield_decider.decision import (
     start_delay,
 )
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
-
-from giveway.runtime.params import load_params
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
 

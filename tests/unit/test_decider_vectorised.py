@@ -4,13 +4,13 @@ decision stays a valid v1 message."""
 
 import numpy as np
 import pytest
+
+from giveway.runtime.params import load_params
 from giveway.schemas import decode, encode
 from giveway.schemas.v1 import YieldDecision
 from giveway.services.yield_decider import core, decision, reference, scenes
 from giveway.services.yield_decider.decision import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
-
-from giveway.runtime.params import load_params
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
 

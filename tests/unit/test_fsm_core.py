@@ -9,6 +9,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from giveway.runtime.params import load_params
 from giveway.services.fsm.core import (
     Decision,
     FsmState,
@@ -19,10 +23,6 @@ from giveway.services.fsm.core import (
     transition,
 )
 from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from giveway.runtime.params import load_params
 
 P = load_params(FsmParams, DEFAULT_PARAMS)
 DT = 0.1

@@ -5,11 +5,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from giveway.runtime.params import ParamsError, load_params
 from giveway.schemas.v1 import Clear, FailSafe, Leader, NoYieldArea, Yield, YieldDecision
 from giveway.services.fsm.node import decision_from_message
 from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
-
-from giveway.runtime.params import ParamsError, load_params
 
 README = Path(DEFAULT_PARAMS).with_name("README.md")
 

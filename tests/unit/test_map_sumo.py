@@ -169,7 +169,8 @@ def _priority_from_xml(net_path: Path) -> dict[str, set[str]]:
     for junction in root.iter("junction"):
         if junction.get("type") in ("internal", "dead_end"):
             continue
-        links = [(lane, c.get("state")) for lane in (junction.get("incLanes") or "").split() for c in conns.get(lane, [])]
+        incoming = (junction.get("incLanes") or "").split()
+        links = [(lane, c.get("state")) for lane in incoming for c in conns.get(lane, [])]
         for request in junction.iter("request"):
             i, response = int(request.get("index")), request.get("response")
             lane, state = links[i]

@@ -262,8 +262,10 @@ def test_pipeline_set_appends_to_the_closed_loop_settings_and_rejects_what_it_ca
 
 def test_the_closed_loops_settings_load_and_keep_wall_clock_watchdogs_out_of_lockstep():
     from giveway.runtime.params import load_params
-    from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_YAML, FsmParams
-    from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_YAML, DeciderParams
+    from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_YAML
+    from giveway.services.fsm.params import FsmParams
+    from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_YAML
+    from giveway.services.yield_decider.params import DeciderParams
     from giveway.sim.stack import SERVICE_SETTINGS
 
     def overrides(service: str) -> list[str]:
