@@ -7,6 +7,7 @@ step and drives ego with the FSM's behavior/state. Exit 0 when the episode ran.
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -16,6 +17,10 @@ from giveway.runtime.params import ParamsError
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.episode import POLICIES, WARMUP_LEAD, Episode
+
+# [s] how long the bridge listens for the running pipeline's time before its first frame
+# (the FSM states it at 10 Hz; a second is enough on a loaded machine)
+PIPELINE_TIME_WAIT_S = 1.5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -81,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             link = PipelineLink(
                 runtime_from_args(args), on_decision=None if args.quiet else printer
             )
+            stamp_base = stamp_base_after(link.pipeline_time(PIPELINE_TIME_WAIT_S), params.bridge.stamp_gap)
         try:
             episodes.append(
                 Episode(
@@ -91,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
                     link=link,
                     clock=args.clock,
                     noise=args.noise,
+                    stamp_base=stamp_base,
                     on_event=emit,
                 )
             )
@@ -110,6 +117,16 @@ def run(args: argparse.Namespace) -> int:
             json.dumps({"success": result.success, "verdict": result.verdict()}, indent=2)
         )
     return 0
+
+
+def stamp_base_after(pipeline_time: float | None, gap: float) -> float:
+    """Where this run's pipeline time starts: services that outlive a bridge run reject
+    stamps not after the newest they saw (out of order) and would never answer a second run
+    that started at 0 again. So a run against a pipeline that already has a time starts
+    ``gap`` after it, rounded up to whole 100 s; with no FSM answering, at 0."""
+    if pipeline_time is None:
+        return 0.0
+    return math.ceil((pipeline_time + gap) / 100.0) * 100.0
 
 
 def verdict_line(r) -> str:
@@ -139,8 +156,9 @@ def decision_printer(emit, episode=None):
 
     def on_decision(msg) -> None:
         d = msg.decision
-        t = msg.source_stamp - WARMUP_LEAD  # back to simulation time (the bridge's stamp offset)
         ep = episode() if episode is not None else None
+        # back to simulation time (the bridge's stamp offsets)
+        t = msg.source_stamp - (ep.stamp_base if ep is not None else 0.0) - WARMUP_LEAD
         if ep is not None and (ep.live_from is None or msg.source_stamp < ep.live_from):
             return  # a warm-up frame
         if d.kind != state["kind"]:

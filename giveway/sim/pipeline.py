@@ -56,6 +56,7 @@ class PipelineLink:
         self.decision_kinds: dict[int, str] = {}  # source_seq -> decision kind, for the warm-up
         self._on_decision = on_decision
         self._diagnostics: dict[str, Diagnostics] = {}
+        self.newest_stamp: float | None = None  # the pipeline's latest time on its outputs
         self._state_pub = self.node.publisher("ego/state")
         self._route_pub = self.node.publisher("ego/route")
         self._objects_pub = self.node.publisher("perception/objects")
@@ -67,6 +68,7 @@ class PipelineLink:
     def _on_behavior(self, msg: BehaviorState, env: Envelope) -> None:
         with self._cond:
             self.latest, self.latest_at = msg, time.monotonic()
+            self.newest_stamp = max(msg.stamp, self.newest_stamp or 0.0)
             if msg.source_seq is not None:
                 self._answers[msg.source_seq] = msg
                 if len(self._answers) > 256:
@@ -117,6 +119,19 @@ class PipelineLink:
                     return None
                 self._cond.wait(left)
             return self._answers.pop(min(hit))
+
+    def pipeline_time(self, timeout: float) -> float | None:
+        """The pipeline's time on its latest output (the FSM's heartbeat stamps its state,
+        at least once per ``decision_timeout`` even without inputs), waiting up to ``timeout``
+        [s] for one; None when no FSM answers."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while self.newest_stamp is None:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cond.wait(left)
+            return self.newest_stamp
 
     def wait_map(self, lane_ids: set[str], timeout: float) -> bool:
         """Wait for stop lines of this network (a restarted map service may still be loading)."""

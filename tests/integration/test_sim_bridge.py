@@ -100,7 +100,9 @@ def test_bridge_publishes_route_state_objects_and_follows_the_answers(
             route = stand_in.routes[0]
             assert route.lane_ids[0] == "SC_0" and route.lane_ids[-1] == "CW_0"
             assert any(lid.startswith(":C_") for lid in route.lane_ids)
-            assert len(stand_in.routes) == 1  # latched, sent once: the route never changed
+            # sent once, as the route never changed (the latched publisher may have put the
+            # same message again, stamp and all, on its republish timer)
+            assert len({r.model_dump_json() for r in stand_in.routes}) == 1, stand_in.routes
             stamps = [s.stamp for s in stand_in.states]
             assert stamps == sorted(stamps) and stamps[-1] - stamps[-2] == pytest.approx(0.1)
             episode = [o for o in stand_in.objects if o.objects]  # warm-up frames carry no objects

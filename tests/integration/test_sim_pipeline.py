@@ -90,3 +90,26 @@ def test_giveway_lockstep_episodes_are_reproducible(tmp_path: Path):
     named = [line for line in log if line["vehicles"]]
     assert named and all(isinstance(v, str) for line in named for v in line["vehicles"].values())
     assert "committed" in {YieldDecision.model_validate(line["message"]).decision.kind for line in log}
+
+
+def test_the_bridge_runs_again_against_services_that_outlived_its_last_run(tmp_path: Path):
+    from giveway.sim import scenarios
+    from giveway.sim.stack import Stack
+
+    scenario = scenarios.build("crossroads", tmp_path / "net", 1000)
+    with Stack(tmp_path / "logs") as stack:
+        stack.start(scenario.net)
+        verdicts = []
+        for k in range(2):
+            out = tmp_path / f"{k}.json"
+            done = run(
+                "bridge", "--scenario", "crossroads", "--connect", stack.endpoint, "--quiet",
+                "--json", str(out), "--set", "bridge.max_episode_s=6", "--set", "bridge.startup_timeout=20",
+                cwd=tmp_path, timeout=120,
+            )
+            # the second run's pipeline time starts after the first's: a run starting at 0
+            # again was rejected as out of order and never answered ("no usable answer")
+            assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+            verdicts.append(json.loads(out.read_text())["verdict"])
+    assert [v["stale_steps"] for v in verdicts] == [0, 0], verdicts
+    assert verdicts[0]["steps"] == verdicts[1]["steps"] > 50, verdicts

@@ -302,3 +302,11 @@ def test_a_stale_steps_report_names_each_hops_stream_counters():
         "fsm: no diagnostics"
     )
     assert describe_hops(8, "yield", {}).startswith("decision for seq 8: yield; ")
+
+
+def test_a_bridge_run_starts_its_pipeline_time_after_the_running_pipelines():
+    from giveway.sim.bridge_cli import stamp_base_after
+
+    assert stamp_base_after(None, 1000.0) == 0.0  # nobody answering: the simulator's own time
+    assert stamp_base_after(123.4, 1000.0) == 1200.0
+    assert stamp_base_after(1200.0, 1000.0) == 2200.0
