@@ -77,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
         link = None
         emit = (lambda _m: None) if args.quiet else (lambda m: print(m, flush=True))
         episodes: list[Episode] = []
+        stamp_base = 0.0  # a baseline policy drives ego without a pipeline: no time to follow
         if args.policy == "giveway":
             from giveway.sim.pipeline import PipelineLink
 
