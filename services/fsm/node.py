@@ -11,6 +11,7 @@ stop line or, without one, with a comfortable stop.
 import time
 
 from giveway.runtime import Node, RuntimeConfig
+from giveway.runtime.history import StampHistory
 from giveway.schemas import Envelope
 from giveway.schemas.v1 import BehaviorState, EgoState, YieldDecision
 from giveway.services.fsm.core import Decision, FsmState, Inputs, Leader, Outputs, transition
@@ -19,6 +20,8 @@ from giveway.services.fsm.params import FsmParams
 DECISION = "decision/yield"
 EGO = "ego/state"
 BEHAVIOR = "behavior/state"
+# [samples] EgoStates kept to step a decision on the one of its instant: 6 s at 10 Hz
+EGO_HISTORY = 64
 
 
 def decision_from_message(msg: YieldDecision) -> Decision:
@@ -73,7 +76,8 @@ class FsmNode:
         self.log = self.node.log
         self.state = FsmState()
         self.last: BehaviorState | None = None
-        self.ego: EgoState | None = None
+        self.ego: EgoState | None = None  # the latest
+        self.egos: StampHistory[EgoState] = StampHistory(EGO_HISTORY)
         self.ego_at: float | None = None  # monotonic arrival of the last EgoState
         self.decision_at: float | None = None  # monotonic arrival of the last decision
         self.started_at = time.monotonic()
@@ -97,17 +101,22 @@ class FsmNode:
             self.pipeline_now = stamp
             self.input_at = mono
 
-    def _ego_speed(self, mono: float) -> tuple[float | None, str]:
+    def _ego_speed(self, mono: float, instant: float | None = None) -> tuple[float | None, str]:
+        """Ego's speed, of the EgoState of ``instant`` (a decision's source_stamp: with
+        perception latency newer ones exist, and which had arrived is scheduling) or the
+        latest; None with the reason when localisation is silent."""
         if self.ego is None or self.ego_at is None:
             return None, "no EgoState received"
         age = mono - self.ego_at
         if age > self.params.ego_timeout:
             return None, f"EgoState stale ({age:.2f} s old)"
-        return self.ego.speed, ""
+        ego = self.ego if instant is None else self.egos.at(instant)
+        return (self.ego if ego is None else ego).speed, ""
 
     def on_ego(self, msg: EgoState, env: Envelope) -> None:
         mono = time.monotonic()
         self.ego, self.ego_at = msg, mono
+        self.egos.add(msg)
         self._advance(msg.stamp, mono)
         parked = self.parked
         if parked is not None and not self._ego_behind(parked.source_stamp):
@@ -153,7 +162,7 @@ class FsmNode:
     def _step_decision(self, msg: YieldDecision) -> None:
         mono = time.monotonic()
         self._advance(msg.stamp, mono)
-        speed, why = self._ego_speed(mono)
+        speed, why = self._ego_speed(mono, msg.source_stamp)
         if speed is None:
             self.node.diagnostics.count("fail_safe/ego")
         inputs = Inputs(decision=decision_from_message(msg), ego_speed=speed, stale_reason=why)

@@ -6,6 +6,7 @@ import time
 import traceback
 
 from giveway.runtime import Node, RuntimeConfig
+from giveway.runtime.history import StampHistory
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import EgoRoute, EgoState, FailSafe, MapLanes, StopLines, YieldDecision
 from giveway.schemas.v2 import PredictedObjects
@@ -14,6 +15,9 @@ from giveway.services.yield_decider.decision import DeciderInputs, DeciderState,
 from giveway.services.yield_decider.params import DeciderParams
 
 SERVICE = "yield_decider"
+# [samples] ego states kept to pair predictions with the ego state of their instant: 6 s at
+# 10 Hz, far above any perception latency
+EGO_HISTORY = 64
 PREDICTIONS = "prediction/objects"
 
 
@@ -22,7 +26,8 @@ class DeciderNode:
         self.params = params
         self.node = Node(SERVICE, runtime)
         self.state = DeciderState()
-        self.ego: EgoState | None = None
+        self.ego: EgoState | None = None  # the latest
+        self.egos: StampHistory[EgoState] = StampHistory(EGO_HISTORY)
         self.ego_at = -float("inf")  # monotonic arrival of the latest EgoState
         self.route: EgoRoute | None = None
         self.stop_lines: StopLines | None = None
@@ -48,6 +53,7 @@ class DeciderNode:
 
     def _on_ego(self, msg: EgoState, _: Envelope) -> None:
         self.ego, self.ego_at = msg, time.monotonic()
+        self.egos.add(msg)
 
     def _on_route(self, msg: EgoRoute, _: Envelope) -> None:
         # The route is latched and republished periodically: keep the object we have (the
@@ -86,7 +92,10 @@ class DeciderNode:
         self._retired, self.last_predictions = previous, msg
         self.last_prediction_at = time.monotonic()
         self._await_ego(msg.source_stamp)
-        inputs = DeciderInputs(msg, self.ego, self.route, self.stop_lines, self.lanes)
+        # the ego state of the objects' instant: with perception latency the objects are older
+        # than the latest ego state, and which of the newer ones had arrived is scheduling
+        ego = self.egos.at(msg.source_stamp)
+        inputs = DeciderInputs(msg, ego, self.route, self.stop_lines, self.lanes)
         missing, _reason = missing_inputs(inputs, self.params, msg.stamp)
         self.stale = set(missing)
         self.node.diagnostics.set_stale(self.stale)

@@ -257,6 +257,37 @@ def test_predictions_ahead_of_their_ego_state_are_decided_on_that_ego_state(deci
     ), h.last_diag()
 
 
+def test_predictions_behind_the_latest_ego_state_are_decided_on_the_one_of_their_instant(decider) -> None:
+    proc, h = decider
+    h.publish_map_and_route()
+    d0 = h.until_decision(
+        101.0, lambda: h.publish_cycle(101.0), lambda d: d.decision.kind != "fail_safe"
+    )
+    # Perception latency: the ego state of 101.1 s (3 m further on) is in before the
+    # predictions of the objects seen at 101.0 s. They are decided on ego's pose at 101.0 s;
+    # on the latest one the line would be 3 m nearer (and which one had arrived is scheduling).
+    inputs = h.scene.inputs(101.1)
+    pose = inputs.ego.pose
+    h.pubs["ego/state"].put(
+        inputs.ego.model_copy(
+            update={
+                "stamp": 101.1,
+                "pose": pose.model_copy(
+                    update={"x": pose.x + 3.0 * np.cos(pose.yaw), "y": pose.y + 3.0 * np.sin(pose.yaw)}
+                ),
+            }
+        )
+    )
+    threading.Event().wait(0.2)
+    late = h.scene.inputs(101.0).predictions.model_copy(update={"stamp": 101.05})
+    h.pubs["prediction/objects"].put(late)
+    assert wait_until(lambda: h.decision_at(101.05) is not None, timeout=5)
+    d1 = h.decision_at(101.05)
+    assert d1.decision.distance_to_stop_line == pytest.approx(
+        d0.decision.distance_to_stop_line, abs=0.05
+    ), (d0, d1)
+
+
 def test_predictions_after_a_jump_in_pipeline_time_wait_for_their_ego_state(decider) -> None:
     proc, h = decider
     h.publish_map_and_route()

@@ -278,6 +278,24 @@ def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> 
     assert proc.poll() is None
 
 
+def test_a_decision_behind_the_latest_ego_state_is_stepped_on_the_one_of_its_instant(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    c.drive_to_forward("L3", 80.0)
+    # Perception latency: the EgoState of the next instant (6 m/s) is in before the decision
+    # on the objects of this one (ego at 0 m/s then): stepped on 0 m/s, the command ramps up
+    # from standstill; on the latest EgoState it would restart from 6 m/s.
+    instant = c.t
+    c.t = round(c.t + 0.1, 6)
+    c.ego(6.0)
+    time.sleep(0.2)
+    clear = Clear(stop_line="L3", distance_to_stop_line=79.0)
+    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=instant, source_seq=11, decision=clear))
+    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
+    assert c.with_seq(11)[0].target_speed < 3.0, c.with_seq(11)[0]
+    assert proc.poll() is None
+
+
 def test_a_decision_after_a_jump_in_pipeline_time_waits_for_its_ego_state(fsm) -> None:
     proc, c = fsm
     assert wait_until(lambda: c.last() is not None, timeout=15)
