@@ -83,6 +83,11 @@ class FsmNode:
         self.started_at = time.monotonic()
         self.input_at = self.started_at  # monotonic arrival of the input behind pipeline_now
         self.pipeline_now = 0.0
+        # the time decisions are stepped at: their own stamps, never earlier than the last
+        # one's. EgoState moves pipeline_now too, and with perception latency the EgoState of
+        # the next instant may or may not be in before a decision: stepping at pipeline_now
+        # made the machine's timers depend on which came first.
+        self.decision_now = -float("inf")
         self.parked: YieldDecision | None = None  # a decision waiting for its EgoState
         self._pub = self.node.publisher(BEHAVIOR)
         self.node.subscribe(EGO, self.on_ego)
@@ -95,6 +100,7 @@ class FsmNode:
             # stop line served, hold timers) belongs to another drive and would make this one
             # depend on how the last ended; the first input after start-up lands here too.
             self.state = FsmState()
+            self.decision_now = -float("inf")
             self.node.diagnostics.count("restarts")
             self.log.info("restart", gap=round(stamp - self.pipeline_now, 3))
         if stamp >= self.pipeline_now:
@@ -166,7 +172,8 @@ class FsmNode:
         if speed is None:
             self.node.diagnostics.count("fail_safe/ego")
         inputs = Inputs(decision=decision_from_message(msg), ego_speed=speed, stale_reason=why)
-        self._step(inputs, self.pipeline_now, (msg.source_stamp, msg.source_seq))
+        self.decision_now = max(self.decision_now, msg.stamp)
+        self._step(inputs, self.decision_now, (msg.source_stamp, msg.source_seq))
         self.node.diagnostics.count("steps/decision")
 
     def on_tick(self) -> None:

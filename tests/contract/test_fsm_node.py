@@ -293,6 +293,16 @@ def test_a_decision_behind_the_latest_ego_state_is_stepped_on_the_one_of_its_ins
     c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=instant, source_seq=11, decision=clear))
     assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
     assert c.with_seq(11)[0].target_speed < 3.0, c.with_seq(11)[0]
+    # and stepped at the decision's own time, not at the later EgoState's
+    assert c.with_seq(11)[0].stamp == pytest.approx(c.t), c.with_seq(11)[0]
+    stepped = c.t
+    c.t = round(c.t + 0.1, 6)
+    c.ego(6.0)
+    time.sleep(0.2)
+    late = YieldDecision(stamp=stepped + 0.05, source_stamp=stepped, source_seq=12, decision=clear)
+    c.decision_pub.put(late)
+    assert wait_until(lambda: bool(c.with_seq(12)), timeout=5)
+    assert c.with_seq(12)[0].stamp == pytest.approx(stepped + 0.05), c.with_seq(12)[0]
     assert proc.poll() is None
 
 
