@@ -19,13 +19,26 @@ class StampHistory(Generic[M]):
 
     def __init__(self, size: int) -> None:
         self._items: deque[M] = deque(maxlen=size)
+        self.arrived_at = -float("inf")  # [s] local monotonic clock: the latest's arrival
 
-    def add(self, msg: M) -> None:
+    def add(self, msg: M, arrived_at: float) -> None:
         self._items.append(msg)
+        self.arrived_at = arrived_at
 
     @property
     def latest(self) -> M | None:
         return self._items[-1] if self._items else None
+
+    def awaits(self, stamp: float, limit: float, now: float) -> bool:
+        """The latest is behind ``stamp`` and the message of that instant is only late: the
+        latest is within ``limit`` [s] of it in stamps, or arrived within ``limit`` before
+        ``now`` (the stream is alive; after a jump in stamps, such as a simulator's next
+        episode, the last one lies far behind). A missing message, or an old one from a
+        silent stream, is not awaited."""
+        latest = self.latest
+        if latest is None or latest.stamp >= stamp:
+            return False
+        return now - self.arrived_at <= limit or stamp - latest.stamp <= limit
 
     def at(self, stamp: float) -> M | None:
         """The message nearest ``stamp`` of the two around it: the newest at or before it and

@@ -76,9 +76,7 @@ class FsmNode:
         self.log = self.node.log
         self.state = FsmState()
         self.last: BehaviorState | None = None
-        self.ego: EgoState | None = None  # the latest
         self.egos: StampHistory[EgoState] = StampHistory(EGO_HISTORY)
-        self.ego_at: float | None = None  # monotonic arrival of the last EgoState
         self.decision_at: float | None = None  # monotonic arrival of the last decision
         self.started_at = time.monotonic()
         self.input_at = self.started_at  # monotonic arrival of the input behind pipeline_now
@@ -111,18 +109,18 @@ class FsmNode:
         """Ego's speed, of the EgoState of ``instant`` (a decision's source_stamp: with
         perception latency newer ones exist, and which had arrived is scheduling) or the
         latest; None with the reason when localisation is silent."""
-        if self.ego is None or self.ego_at is None:
+        latest = self.egos.latest
+        if latest is None:
             return None, "no EgoState received"
-        age = mono - self.ego_at
+        age = mono - self.egos.arrived_at
         if age > self.params.ego_timeout:
             return None, f"EgoState stale ({age:.2f} s old)"
-        ego = self.ego if instant is None else self.egos.at(instant)
-        return (self.ego if ego is None else ego).speed, ""
+        ego = latest if instant is None else self.egos.at(instant)
+        return (latest if ego is None else ego).speed, ""
 
     def on_ego(self, msg: EgoState, env: Envelope) -> None:
         mono = time.monotonic()
-        self.ego, self.ego_at = msg, mono
-        self.egos.add(msg)
+        self.egos.add(msg, mono)
         self._advance(msg.stamp, mono)
         parked = self.parked
         if parked is not None and not self._ego_behind(parked.source_stamp):
@@ -130,14 +128,8 @@ class FsmNode:
             self._step_decision(parked)
 
     def _ego_behind(self, source_stamp: float) -> bool:
-        """The latest EgoState is behind the decision's instant and that instant's is still
-        to come: it is recent in pipeline time, or localisation is alive (a jump in pipeline
-        time, e.g. a simulator's next episode, leaves the last one far behind)."""
-        ego, ego_at = self.ego, self.ego_at
-        if ego is None or ego_at is None or ego.stamp >= source_stamp:
-            return False
-        alive = time.monotonic() - ego_at <= self.params.ego_timeout
-        return alive or source_stamp - ego.stamp <= self.params.ego_timeout
+        """The EgoState of the decision's instant is only late (StampHistory.awaits)."""
+        return self.egos.awaits(source_stamp, self.params.ego_timeout, time.monotonic())
 
     def on_decision(self, msg: YieldDecision, env: Envelope) -> None:
         """A decision is stepped with the EgoState of its instant (the objects' stamp): it
@@ -161,7 +153,7 @@ class FsmNode:
             self.log.warning(
                 "ego_sync_timeout",
                 source_stamp=msg.source_stamp,
-                ego_stamp=None if self.ego is None else self.ego.stamp,
+                ego_stamp=None if self.egos.latest is None else self.egos.latest.stamp,
             )
             self._step_decision(msg)
 

@@ -26,9 +26,7 @@ class DeciderNode:
         self.params = params
         self.node = Node(SERVICE, runtime)
         self.state = DeciderState()
-        self.ego: EgoState | None = None  # the latest
         self.egos: StampHistory[EgoState] = StampHistory(EGO_HISTORY)
-        self.ego_at = -float("inf")  # monotonic arrival of the latest EgoState
         self.route: EgoRoute | None = None
         self.stop_lines: StopLines | None = None
         self.lanes: MapLanes | None = None
@@ -52,8 +50,7 @@ class DeciderNode:
         self.node.diagnostics.set_stale(self.stale)
 
     def _on_ego(self, msg: EgoState, _: Envelope) -> None:
-        self.ego, self.ego_at = msg, time.monotonic()
-        self.egos.add(msg)
+        self.egos.add(msg, time.monotonic())
 
     def _on_route(self, msg: EgoRoute, _: Envelope) -> None:
         # The route is latched and republished periodically: keep the object we have (the
@@ -128,17 +125,14 @@ class DeciderNode:
         """
 
         def caught_up() -> bool:
-            return self.ego is not None and self.ego.stamp >= objects_stamp
+            ego = self.egos.latest
+            return ego is not None and ego.stamp >= objects_stamp
 
-        ego = self.ego
-        if ego is None or caught_up():
-            return
-        alive = time.monotonic() - self.ego_at <= self.params.max_ego_age
-        if not alive and objects_stamp - ego.stamp > self.params.max_ego_age:
+        if not self.egos.awaits(objects_stamp, self.params.max_ego_age, time.monotonic()):
             return
         if not self.node.wait_for(caught_up, self.params.ego_sync_timeout):
             self.node.diagnostics.count("ego_sync_timeout")
-            ego = self.ego
+            ego = self.egos.latest
             self.node.log.warning(
                 "ego_sync_timeout",
                 objects_stamp=objects_stamp,
@@ -168,7 +162,7 @@ class DeciderNode:
         base = (
             self.last_predictions.stamp
             if self.last_predictions is not None
-            else (self.ego.stamp if self.ego else 0.0)
+            else (self.egos.latest.stamp if self.egos.latest else 0.0)
         )
         self.stale.add(PREDICTIONS)
         self.node.diagnostics.set_stale(self.stale)

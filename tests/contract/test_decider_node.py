@@ -10,7 +10,7 @@ from conftest import wait_until
 
 from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import STREAMS, encode, samples
-from giveway.schemas.v1 import Diagnostics, YieldDecision
+from giveway.schemas.v1 import Diagnostics, EgoState, YieldDecision
 from giveway.schemas.v1.common import MAX_AGENTS
 from giveway.services.yield_decider import scenes
 
@@ -219,6 +219,13 @@ def test_malformed_and_wrong_version_inputs_are_rejected_and_silence_fails_safe(
     assert d.decision.kind == "yield" and d.decision.yield_to == [3]
 
 
+def moved_on(ego: EgoState, stamp: float, metres: float) -> EgoState:
+    """``ego`` stamped ``stamp`` and ``metres`` further along its heading."""
+    pose = ego.pose
+    ahead = {"x": pose.x + metres * np.cos(pose.yaw), "y": pose.y + metres * np.sin(pose.yaw)}
+    return ego.model_copy(update={"stamp": stamp, "pose": pose.model_copy(update=ahead)})
+
+
 def test_predictions_ahead_of_their_ego_state_are_decided_on_that_ego_state(decider) -> None:
     proc, h = decider
     h.publish_map_and_route()
@@ -228,18 +235,9 @@ def test_predictions_ahead_of_their_ego_state_are_decided_on_that_ego_state(deci
     # The predictions of 101.1 s overtake the ego state of 101.1 s, which is 3 m further on:
     # the decision measures the line from the late ego state, not from the one of 101.0 s.
     inputs = h.scene.inputs(101.1)
-    pose = inputs.ego.pose
-    moved = inputs.ego.model_copy(
-        update={
-            "stamp": 101.1,
-            "pose": pose.model_copy(
-                update={"x": pose.x + 3.0 * np.cos(pose.yaw), "y": pose.y + 3.0 * np.sin(pose.yaw)}
-            ),
-        }
-    )
     h.pubs["prediction/objects"].put(inputs.predictions)
     threading.Event().wait(0.03)
-    h.pubs["ego/state"].put(moved)
+    h.pubs["ego/state"].put(moved_on(inputs.ego, 101.1, 3.0))
     assert wait_until(lambda: h.decision_at(101.1) is not None, timeout=5)
     d1 = h.decision_at(101.1)
     assert d1.decision.distance_to_stop_line == pytest.approx(
@@ -266,18 +264,7 @@ def test_predictions_behind_the_latest_ego_state_are_decided_on_the_one_of_their
     # Perception latency: the ego state of 101.1 s (3 m further on) is in before the
     # predictions of the objects seen at 101.0 s. They are decided on ego's pose at 101.0 s;
     # on the latest one the line would be 3 m nearer (and which one had arrived is scheduling).
-    inputs = h.scene.inputs(101.1)
-    pose = inputs.ego.pose
-    h.pubs["ego/state"].put(
-        inputs.ego.model_copy(
-            update={
-                "stamp": 101.1,
-                "pose": pose.model_copy(
-                    update={"x": pose.x + 3.0 * np.cos(pose.yaw), "y": pose.y + 3.0 * np.sin(pose.yaw)}
-                ),
-            }
-        )
-    )
+    h.pubs["ego/state"].put(moved_on(h.scene.inputs(101.1).ego, 101.1, 3.0))
     threading.Event().wait(0.2)
     late = h.scene.inputs(101.0).predictions.model_copy(update={"stamp": 101.05})
     h.pubs["prediction/objects"].put(late)

@@ -72,6 +72,17 @@ class Client:
         self.ego(speed)
         self.decide(variant, seq)
 
+    def clear_from(self, source_stamp: float, seq: int, line: str, distance: float, stamp: float | None = None) -> None:
+        """A Clear decision on the objects of ``source_stamp`` (stamped ``stamp``, default the same)."""
+        clear = Clear(stop_line=line, distance_to_stop_line=distance)
+        stamp = source_stamp if stamp is None else stamp
+        self.decision_pub.put(YieldDecision(stamp=stamp, source_stamp=source_stamp, source_seq=seq, decision=clear))
+
+    def answer(self, seq: int) -> BehaviorState:
+        """The BehaviorState answering decision ``seq``, once it came."""
+        assert wait_until(lambda: bool(self.with_seq(seq)), timeout=5), seq
+        return self.with_seq(seq)[0]
+
     def drive_to_forward(self, line: str, distance: float) -> None:
         """Leave the start-up fail-safe stop: clear decisions 1-10 for longer than clear_hold."""
         for seq in range(1, 11):
@@ -260,17 +271,14 @@ def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> 
     # The decision of the next instant overtakes that instant's EgoState (ego at 6 m/s then):
     # stepped on 6 m/s (the command restarts from the measured speed), not on the 0 m/s before.
     c.t = round(c.t + 0.1, 6)
-    clear = Clear(stop_line="L3", distance_to_stop_line=79.0)
-    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=c.t, source_seq=11, decision=clear))
+    c.clear_from(c.t, 11, "L3", 79.0)
     time.sleep(0.03)
     c.ego(6.0)
-    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
-    assert c.with_seq(11)[0].target_speed > 5.0, c.with_seq(11)[0]
+    assert c.answer(11).target_speed > 5.0, c.answer(11)
     # One whose EgoState never comes is stepped after ego_sync_timeout on the latest there is.
     c.t = round(c.t + 0.1, 6)
-    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=c.t, source_seq=12, decision=clear))
-    assert wait_until(lambda: bool(c.with_seq(12)), timeout=5)
-    assert c.with_seq(12)[0].state == "Forward" and c.with_seq(12)[0].target_speed > 5.0
+    c.clear_from(c.t, 12, "L3", 79.0)
+    assert c.answer(12).state == "Forward" and c.answer(12).target_speed > 5.0
     assert wait_until(
         lambda: (d := c.latest_diag()) is not None and d.counters.get("ego_sync_timeout", 0) >= 1,
         timeout=5,
@@ -289,20 +297,16 @@ def test_a_decision_behind_the_latest_ego_state_is_stepped_on_the_one_of_its_ins
     c.t = round(c.t + 0.1, 6)
     c.ego(6.0)
     time.sleep(0.2)
-    clear = Clear(stop_line="L3", distance_to_stop_line=79.0)
-    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=instant, source_seq=11, decision=clear))
-    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
-    assert c.with_seq(11)[0].target_speed < 3.0, c.with_seq(11)[0]
+    c.clear_from(instant, 11, "L3", 79.0, stamp=c.t)
+    assert c.answer(11).target_speed < 3.0, c.answer(11)
     # and stepped at the decision's own time, not at the later EgoState's
-    assert c.with_seq(11)[0].stamp == pytest.approx(c.t), c.with_seq(11)[0]
+    assert c.answer(11).stamp == pytest.approx(c.t), c.answer(11)
     stepped = c.t
     c.t = round(c.t + 0.1, 6)
     c.ego(6.0)
     time.sleep(0.2)
-    late = YieldDecision(stamp=stepped + 0.05, source_stamp=stepped, source_seq=12, decision=clear)
-    c.decision_pub.put(late)
-    assert wait_until(lambda: bool(c.with_seq(12)), timeout=5)
-    assert c.with_seq(12)[0].stamp == pytest.approx(stepped + 0.05), c.with_seq(12)[0]
+    c.clear_from(stepped, 12, "L3", 79.0, stamp=stepped + 0.05)
+    assert c.answer(12).stamp == pytest.approx(stepped + 0.05), c.answer(12)
     assert proc.poll() is None
 
 
@@ -314,12 +318,10 @@ def test_a_decision_after_a_jump_in_pipeline_time_waits_for_its_ego_state(fsm) -
     # (3 m/s). Stepped on that one, the restarted command starts from 3 m/s; on the last
     # one before the jump (0 m/s, 100 s old but just arrived) it would start from 0.
     c.t = round(c.t + 100.0, 6)
-    clear = Clear(stop_line="L4", distance_to_stop_line=80.0)
-    c.decision_pub.put(YieldDecision(stamp=c.t, source_stamp=c.t, source_seq=11, decision=clear))
+    c.clear_from(c.t, 11, "L4", 80.0)
     time.sleep(0.03)
     c.ego(3.0)
-    assert wait_until(lambda: bool(c.with_seq(11)), timeout=5)
-    assert c.with_seq(11)[0].target_speed == pytest.approx(3.0), c.with_seq(11)[0]
+    assert c.answer(11).target_speed == pytest.approx(3.0), c.answer(11)
     assert (d := c.latest_diag()) is None or d.counters.get("ego_sync_timeout", 0) == 0, d
     assert proc.poll() is None
 
