@@ -124,13 +124,8 @@ class PipelineLink:
         """The pipeline's time on its latest output (the FSM's heartbeat stamps its state,
         at least once per ``decision_timeout`` even without inputs), waiting up to ``timeout``
         [s] for one; None when no FSM answers."""
-        deadline = time.monotonic() + timeout
         with self._cond:
-            while self.newest_stamp is None:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return None
-                self._cond.wait(left)
+            self._cond.wait_for(lambda: self.newest_stamp is not None, timeout)
             return self.newest_stamp
 
     def wait_map(self, lane_ids: set[str], timeout: float) -> bool:
