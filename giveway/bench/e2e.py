@@ -8,7 +8,9 @@ For each agent count it runs, in one process tree and one run:
    brokers discovery), with each process's CPU time and context switches per cycle;
 3. the floor: the same hops and payload sizes through plain relays doing no work;
 4. the decider's pure-Python reference on the same inputs (ratio, identical decisions);
-5. RSS of every service, sampled each second (growth = last / first sample after warm-up).
+5. RSS of every service, sampled each second (growth = last / first sample after warm-up);
+6. the machine's own pauses: a busy loop's clock gaps > 1 ms (giveway.bench.stalls), which no
+   software on this machine escapes and which land on every p99 beside them.
 """
 
 import argparse
@@ -24,6 +26,7 @@ from rich.table import Table
 from giveway.bench.cores import core_bench
 from giveway.bench.floor import HOPS, measure_floor
 from giveway.bench.pipeline import run_pipeline, start_stack
+from giveway.bench.stalls import measure_stalls
 from giveway.services.fsm import core as fsm_core
 from giveway.services.fsm.node import decision_from_message
 from giveway.services.prediction.wire import to_message
@@ -47,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="giveway-bench-") as logdir:
         for n in counts:
             console.print(f"[bold]{n} agents[/]: compute, pipeline, floor ...")
+            stalls = measure_stalls(2.0)
             compute, ratio, identical = measure_compute(n)
             stack = start_stack(str(Path(logdir) / str(n)))
             try:
@@ -78,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
                 # per process per ObjectList: comparable across runs when the VM is loaded
                 "cpu_ms_per_cycle": pipe.cpu_ms_per_cycle,
                 "switches_per_cycle": pipe.switches_per_cycle,
+                "machine": stalls.summary(),
             }
             for service, peak in pipe.peak_rss.items():
                 result["rss_mb"][service] = max(result["rss_mb"].get(service, 0.0), peak)
@@ -172,6 +177,11 @@ def print_table(result: dict, console: Console) -> None:
                 cells.append(f"{p:.1f} ({f:.1f})")
         stages.add_row(n, *cells)
     console.print(stages)
+    for n, row in result["agents"].items():
+        if "machine" in row:
+            m = row["machine"]
+            console.print(f"{n} agents, machine: {m['pauses_per_s']:.1f} pauses/s > 1 ms, "
+                          f"{100 * m['lost_share']:.1f} % of the time lost, max {m['pause_max_ms']:.1f} ms")
     for n, row in result["agents"].items():
         cpu, switches = row.get("cpu_ms_per_cycle", {}), row.get("switches_per_cycle", {})
         console.print(f"{n} agents, per ObjectList, CPU ms (context switches): "

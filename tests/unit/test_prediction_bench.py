@@ -33,6 +33,9 @@ class _Recorder:
     def step(self, objects, now):
         self.log.append((self.name, now))
 
+    def __deepcopy__(self, memo):
+        return _Recorder(self.name + "'", self.log)  # the copy logs to the same list
+
 
 def test_bench_times_core_and_reference_on_the_same_cycles_in_turns():
     lists = [ObjectList(stamp=float(k), objects=[]) for k in range(7)]
@@ -54,4 +57,21 @@ def test_bench_times_core_and_reference_on_the_same_cycles_in_turns():
     assert timed == [(name, 1000.0 + k) for name, ks in turns for k in ks]
     # Every cycle but the warm-up ones is timed, for both.
     for times in (core_ms, core_cpu, ref_ms, ref_cpu):
-        assert len(times) == 5 and (times >= 0.0).all()
+        assert times.shape == (1, 5) and (times >= 0.0).all()
+
+
+def test_bench_repeats_time_the_same_cycles_again_on_copies_of_the_warmed_predictors():
+    lists = [ObjectList(stamp=float(k), objects=[]) for k in range(4)]
+    log: list = []
+    core, ref = _Recorder("core", log), _Recorder("ref", log)
+    (core_ms, _), (ref_ms, _) = bench._time((core, ref), lists, warmup=1, block=2, repeats=3)
+    untimed, timed = log[:8], log[8:]
+    assert untimed == [("core", float(k)) for k in range(4)] + [("ref", float(k)) for k in range(4)]
+    one_run = [("core", [0, 1]), ("ref", [0, 1]), ("ref", [2, 3]), ("core", [2, 3])]
+    # The first repeat runs on the warmed predictors, the others each on a copy of the copy
+    # kept from before the first timed cycle (a copy's name gets a ' per copying).
+    expected = [
+        (name + suffix, 1000.0 + k) for suffix in ("", "''", "''") for name, ks in one_run for k in ks
+    ]
+    assert timed == expected
+    assert core_ms.shape == ref_ms.shape == (3, 3)
