@@ -201,6 +201,23 @@ class LaneGraph:
         blocks = np.concatenate([pairs - [dx * 2 * _OFFSET + dy, 0] for dx in (0, 1) for dy in (0, 1)])
         self._blocks = _index(np.unique(blocks, axis=0))
 
+    def nearby_segments(
+        self, x: Array, y: Array, max_distance: float
+    ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """(agent, segment) pairs, agents in order: every segment in the grid cells that a disk
+        of ``max_distance`` [m] around each agent can touch (a segment may come twice when
+        the disk spans several cells)."""
+        if max_distance <= 0.5 * self.cell:
+            # The disk fits in the 2 x 2 cells on the agent's side of its own cell: the block
+            # whose lower-left cell is the one half a cell below and left of the agent.
+            return self._blocks.lookup(self._block_key(x, y), np.arange(len(x)))
+        reach = int(np.ceil(max_distance / self.cell))
+        offs = np.arange(-reach, reach + 1)
+        dx, dy = np.meshgrid(offs, offs, indexing="ij")
+        base = self._cell_key(x, y)
+        q = (base[:, None] + (dx.ravel() * 2 * _OFFSET + dy.ravel())[None, :]).ravel()
+        return self._grid.lookup(q, np.repeat(np.arange(len(x)), dx.size))
+
     def associate(
         self,
         x: Array,
@@ -213,18 +230,7 @@ class LaneGraph:
     ) -> Association:
         """Candidate lanes of every agent within ``max_distance`` [m] and ``max_heading`` [rad]."""
         x, y, yaw = (np.asarray(v, dtype=float) for v in (x, y, yaw))
-        if max_distance <= 0.5 * self.cell:
-            # The disk fits in the 2 x 2 cells on the agent's side of its own cell: the block
-            # whose lower-left cell is the one half a cell below and left of the agent.
-            q, q_agent, grid = self._block_key(x, y), np.arange(len(x)), self._blocks
-        else:
-            reach = int(np.ceil(max_distance / self.cell))
-            offs = np.arange(-reach, reach + 1)
-            dx, dy = np.meshgrid(offs, offs, indexing="ij")
-            base = self._cell_key(x, y)
-            q = (base[:, None] + (dx.ravel() * 2 * _OFFSET + dy.ravel())[None, :]).ravel()
-            q_agent, grid = np.repeat(np.arange(len(x)), dx.size), self._grid
-        agent, seg = grid.lookup(q, q_agent)
+        agent, seg = self.nearby_segments(x, y, max_distance)
         ax, ay, dx, dy, len2, seg_yaw = self._seg_rows.take(seg, axis=0).T
         px, py = x.take(agent) - ax, y.take(agent) - ay
         t = _clip((px * dx + py * dy) / len2, 0.0, 1.0)

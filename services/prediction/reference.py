@@ -1,9 +1,14 @@
-"""The reference implementation: the core's particle filter and trajectory steps written as
-straightforward per-particle / per-point Python loops, with filterpy's own systematic resampling.
+"""The reference implementation: the core's per-agent, per-mode, per-particle and per-point
+steps written as straightforward Python loops (association per agent and nearby segment,
+pose fit and expected speed per mode, the particle filter per particle with filterpy's own
+systematic resampling, trajectories per point), each mode walking its own path table rather
+than the core's side-by-side tables.
 
-It shares association and hypotheses with the core (they are not per particle) and consumes
-the very same random draws, so both produce the same output up to float rounding; the
-benchmark times the two against each other and a unit test checks they agree.
+It shares with the core what is a data structure, not a loop: the spatial index that lists
+the map segments near each agent (``LaneGraph.nearby_segments``) and the hypotheses (the
+lane-graph search and its cache). It consumes the very same random draws, so both produce
+the same output up to float rounding; the benchmark times the two against each other and a
+unit test checks they agree.
 """
 
 import bisect
@@ -15,12 +20,14 @@ import numpy as np
 from filterpy.monte_carlo import resampling
 
 from giveway.services.prediction.core import (
+    POSE_WINDOW,
     Draws,
     FilterInput,
     FilterOutput,
     PathBatch,
     Predictor,
 )
+from giveway.services.prediction.lanes import Association
 
 
 @contextmanager
@@ -34,7 +41,94 @@ def _offset(u: float) -> Iterator[None]:
         resampling.random = original
 
 
+def _wrap(angle: float) -> float:
+    return angle - math.floor((angle + math.pi) / (2.0 * math.pi)) * 2.0 * math.pi
+
+
 class ReferencePredictor(Predictor):
+    def associate(self, x: np.ndarray, y: np.ndarray, yaw: np.ndarray) -> Association:
+        """Per agent, each nearby lane's best segment (least cost = distance / assoc_distance
+        + |heading difference| / assoc_heading, both within their limits; the first of equal
+        ones), lanes best first (equal costs: lower lane index first), at most
+        max_candidate_lanes of them."""
+        p, g = self.params, self.graph
+        max_d, max_h = p.assoc_distance, p.assoc_heading
+        agent_of, seg_of = g.nearby_segments(np.asarray(x, float), np.asarray(y, float), max_d)
+        per_agent: list[dict[int, tuple]] = [{} for _ in range(len(x))]
+        for a, sg in zip(agent_of.tolist(), seg_of.tolist(), strict=True):
+            ax, ay = float(g.seg_a[sg, 0]), float(g.seg_a[sg, 1])
+            dx, dy = float(g.seg_b[sg, 0]) - ax, float(g.seg_b[sg, 1]) - ay
+            length = float(g.seg_len[sg])
+            ex, ey = float(x[a]) - ax, float(y[a]) - ay
+            t = min(max((ex * dx + ey * dy) / max(length**2, 1e-12), 0.0), 1.0)
+            ex, ey = ex - t * dx, ey - t * dy
+            d2 = ex * ex + ey * ey
+            dyaw = _wrap(float(yaw[a]) - float(g.seg_yaw[sg]))
+            if d2 > max_d**2 or abs(dyaw) > max_h:
+                continue
+            dist = math.sqrt(d2)
+            cost = dist / max_d + abs(dyaw) / max_h
+            lane = int(g.seg_lane[sg])
+            kept = per_agent[a].get(lane)
+            if kept is None or cost < kept[0]:
+                per_agent[a][lane] = (cost, float(g.seg_s0[sg]) + t * length, dist, dyaw)
+        rows = [
+            (a, lane, s, dist, dyaw)
+            for a, lanes in enumerate(per_agent)
+            for lane, (_, s, dist, dyaw) in sorted(lanes.items(), key=lambda kv: (kv[1][0], kv[0]))[
+                : p.max_candidate_lanes
+            ]
+        ]
+        agent, lane, s, dist, dyaw = (list(c) for c in zip(*rows, strict=True)) if rows else ([],) * 5
+        return Association(
+            np.array(agent, np.int64), np.array(lane, np.int64), np.array(s), np.array(dist), np.array(dyaw)
+        )
+
+    def fit_pose(
+        self, batch: PathBatch, x: np.ndarray, y: np.ndarray, yaw: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per mode: the nearest point of its path's segments within POSE_WINDOW of ``s0``
+        (the first of equally near ones), its arc length, distance and yaw difference, and
+        the segment's first row in the core's tables (``batch.first`` + the segment)."""
+        behind, ahead = POSE_WINDOW
+        M = len(batch.hyps)
+        s_fit, dist, dyaw = np.zeros(M), np.zeros(M), np.zeros(M)
+        row = np.zeros(M, np.int64)
+        for m, h in enumerate(batch.hyps):
+            s_col, x_col, y_col = (h.table[:, c].tolist() for c in range(3))
+            n, s0 = len(s_col), float(batch.s0[m])
+            px, py = float(x[m]), float(y[m])
+            lo = min(max(bisect.bisect_left(s_col, s0 - behind) - 1, 0), n - 2)
+            hi = min(max(bisect.bisect_right(s_col, s0 + ahead) - 1, lo), n - 2)
+            best_d2, best = math.inf, (lo, 0.0, 0.0, 0.0)
+            for k in range(lo, hi + 1):
+                dx, dy = x_col[k + 1] - x_col[k], y_col[k + 1] - y_col[k]
+                ex, ey = px - x_col[k], py - y_col[k]
+                t = min(max((ex * dx + ey * dy) / max(dx * dx + dy * dy, 1e-12), 0.0), 1.0)
+                ex, ey = ex - t * dx, ey - t * dy
+                d2 = ex * ex + ey * ey
+                if d2 < best_d2:
+                    best_d2, best = d2, (k, t, dx, dy)
+            k, t, dx, dy = best
+            s_fit[m] = s_col[k] + t * (s_col[k + 1] - s_col[k])
+            dist[m] = math.sqrt(best_d2)
+            dyaw[m] = _wrap(float(yaw[m]) - math.atan2(dy, dx))
+            row[m] = int(batch.first[m]) + k
+        return s_fit, dist, dyaw, row
+
+    def expected_speeds(self, batch: PathBatch) -> np.ndarray:
+        """Per mode: the fastest a driver at ``s0`` can go and still brake at comfort_decel
+        to every target speed at or after it."""
+        decel = self.params.comfort_decel
+        out = np.zeros(len(batch.hyps))
+        for m, h in enumerate(batch.hyps):
+            s_col, v_col = h.table[:, 0].tolist(), h.table[:, 4].tolist()
+            s0, k = float(batch.s0[m]), int(batch.row[m] - batch.first[m])
+            first_ahead = k if s_col[k] >= s0 else k + 1
+            room = min(v * v + 2.0 * decel * s for s, v in zip(s_col[first_ahead:], v_col[first_ahead:], strict=True))
+            out[m] = math.sqrt(max(room - 2.0 * decel * s0, 0.0))
+        return out
+
     def filter(self, f: FilterInput, d: Draws) -> FilterOutput:
         p = self.params
         L, P = f.hyp.shape
