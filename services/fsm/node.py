@@ -92,15 +92,21 @@ class FsmNode:
         self.node.subscribe(DECISION, self.on_decision)
         self.node.every(1.0 / params.heartbeat_rate, self.on_tick)
 
-    def _advance(self, stamp: float, mono: float) -> None:
-        if stamp - self.pipeline_now > self.params.restart_gap:
+    def _advance(self, stamp: float, mono: float, *, rewinds: bool = False) -> None:
+        """Move pipeline time to ``stamp`` if it is later. A jump of more than restart_gap
+        restarts the machine: forwards from any input, backwards (``rewinds``) from a
+        decision only, which comes back in time only after the prediction has taken its
+        source's restart (a single old EgoState must not restart the machine)."""
+        gap = stamp - self.pipeline_now
+        if gap > self.params.restart_gap or (rewinds and -gap > self.params.restart_gap):
             # Pipeline time jumped: what the machine remembers (the speed command's ramp, the
             # stop line served, hold timers) belongs to another drive and would make this one
             # depend on how the last ended; the first input after start-up lands here too.
             self.state = FsmState()
             self.decision_now = -float("inf")
+            self.pipeline_now = stamp
             self.node.diagnostics.count("restarts")
-            self.log.info("restart", gap=round(stamp - self.pipeline_now, 3))
+            self.log.info("restart", gap=round(gap, 3))
         if stamp >= self.pipeline_now:
             self.pipeline_now = stamp
             self.input_at = mono
@@ -159,7 +165,7 @@ class FsmNode:
 
     def _step_decision(self, msg: YieldDecision) -> None:
         mono = time.monotonic()
-        self._advance(msg.stamp, mono)
+        self._advance(msg.stamp, mono, rewinds=True)
         speed, why = self._ego_speed(mono, msg.source_stamp)
         if speed is None:
             self.node.diagnostics.count("fail_safe/ego")

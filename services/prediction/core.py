@@ -674,8 +674,7 @@ class Predictor:
         """New lanes invalidate every hypothesis; tracks restart their filters, and so does
         the random stream: what a map's traffic gets does not depend on the maps before it."""
         self.graph = graph
-        self.rng = np.random.default_rng(self.params.seed)
-        self._tracks = _Tracks(self.params.particles, self.params.max_candidate_lanes)
+        self.reset()
         self._paths = PathTables(self.params.comfort_decel)
         self.sets = HypothesisSets(graph, self.params, self._paths)
         self._remaps = _Remaps(self.sets.keysets)
@@ -685,6 +684,13 @@ class Predictor:
             if graph is not None and p.signal_mismatch < 1.0
             else None
         )
+
+    def reset(self) -> None:
+        """Every track restarts its filter and the random stream restarts, the map and its
+        caches kept: for a source whose time restarted (a simulator run again from t = 0),
+        whose tracks of before would otherwise never expire (their stamps lie ahead)."""
+        self.rng = np.random.default_rng(self.params.seed)
+        self._tracks = _Tracks(self.params.particles, self.params.max_candidate_lanes)
 
     @property
     def tracks(self) -> TrackView:

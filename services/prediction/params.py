@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from giveway.schemas.v1.common import MAX_MODES, MAX_TRAJECTORY_POINTS
 
@@ -86,11 +86,29 @@ class PredictionParams(BaseModel):
     max_age: float = Field(
         1.0, gt=0.0, description="ObjectList older than the newest seen by this is stale [s]"
     )
+    restart_gap: float = Field(
+        5.0,
+        gt=0.0,
+        description="ObjectLists this much older than the newest, restart_confirm of them in "
+        "order, are a restarted source: the tracks restart [s]",
+    )
+    restart_confirm: int = Field(
+        3, ge=1, le=100, description="ObjectLists in order behind restart_gap that make a restart [-]"
+    )
     publish_v1: bool = Field(
         False,
         description="also publish prediction/objects v1 (trajectories as 5-tuples) beside v2, "
         "for consumers not yet on v2 [-]",
     )
+
+    @model_validator(mode="after")
+    def _restart_beyond_stale(self) -> "PredictionParams":
+        if self.restart_gap < self.max_age:
+            raise ValueError(
+                f"restart_gap ({self.restart_gap} s) must be at least max_age ({self.max_age} s): "
+                "a restart is told from input that is merely stale by going back further"
+            )
+        return self
 
     @property
     def points(self) -> int:

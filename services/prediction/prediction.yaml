@@ -29,4 +29,6 @@ rejuvenation: 0.1              # [-]
 track_timeout: 2.0             # [s]
 max_yaw_rate: 0.8              # [rad/s]
 max_age: 1.0                   # [s]
+restart_gap: 5.0               # [s] ObjectLists this far behind the newest, in order, are a restarted source
+restart_confirm: 3             # [-] that many of them in order make the restart
 publish_v1: false              # [-] v2 only: v1 beside it costs ~2 ms a cycle at 100 agents

@@ -80,9 +80,11 @@ class DeciderNode:
         # The previous predictions are freed once the decision is out: tearing down their
         # model tree costs 0.5 ms at 500 agents, kept off the answer's path.
         previous = self.last_predictions
-        if previous is not None and msg.stamp - previous.stamp > self.params.restart_gap:
+        if previous is not None and abs(msg.stamp - previous.stamp) > self.params.restart_gap:
             # Pipeline time jumped: a hold or a pass-judge latch of another drive must not
-            # decide this one (the same stop line id comes back in a simulator's next episode).
+            # decide this one (the same stop line id comes back in a simulator's next episode;
+            # backwards: a source run again from t = 0, which the prediction admits only once
+            # it has gone on in order).
             self.state = DeciderState()
             self.node.diagnostics.count("restarts")
             self.node.log.info("restart", gap=round(msg.stamp - previous.stamp, 3))

@@ -343,3 +343,31 @@ def test_a_jump_in_pipeline_time_restarts_the_machine(fsm) -> None:
         timeout=5,
     ), c.latest_diag()
     assert proc.poll() is None
+
+
+def test_a_decision_back_in_time_restarts_the_machine_an_ego_state_alone_does_not(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    c.drive_to_forward("L4", 80.0)
+    assert wait_until(
+        lambda: (d := c.latest_diag()) is not None and d.counters.get("restarts", 0) >= 1, timeout=5
+    )
+    restarts = c.latest_diag().counters["restarts"]
+    # The source runs again from 50 s earlier: its EgoStates come first (no restart on those:
+    # a single old one could be a stray), then its first decision, which restarts the machine
+    # as a forward jump does. Carried over, the command would ramp on from the old drive's.
+    c.t = round(c.t - 50.0, 6)
+    c.ego(3.0)
+    time.sleep(0.2)
+    c.clear_from(c.t, 21, "L4", 80.0)
+    assert c.answer(21).target_speed == pytest.approx(3.0), c.answer(21)
+    assert wait_until(
+        lambda: (d := c.latest_diag()) is not None and d.counters.get("restarts", 0) == restarts + 1,
+        timeout=5,
+    ), c.latest_diag()
+    # and it goes on from there in the new time: stepped at its own stamp, not the old drive's
+    c.t = round(c.t + 0.1, 6)
+    c.ego(3.0)
+    c.clear_from(c.t, 22, "L4", 79.7)
+    assert c.answer(22).stamp == pytest.approx(c.t), c.answer(22)
+    assert proc.poll() is None

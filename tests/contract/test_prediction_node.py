@@ -204,3 +204,35 @@ def test_publishes_v1_beside_v2_when_asked(router, processes):
         assert proc.poll() is None
     finally:
         h.node.close()
+
+
+def test_a_source_run_again_from_an_earlier_time_restarts_the_tracks(harness):
+    """A simulator run again from t = 1 while prediction runs on: its first ObjectLists are
+    stale until restart_confirm (3) of them came in order; then the tracks restart on the new
+    time and it is answered again. One stray old ObjectList among current ones stays stale."""
+    h, proc = harness
+    first = h.reply_to(100.0)
+    h.objects.put(objects_at(50.0))  # a stray: stale, no restart
+    h.reply_to(first.source_stamp + 0.5)
+    stamps = [1.0, 1.1, 1.2]
+    for stamp in stamps:
+        h.objects.put(objects_at(stamp))
+        threading.Event().wait(0.05)
+
+    def answered(stamp: float) -> bool:
+        with h.lock:
+            return any(r.source_stamp == stamp for r in h.replies)
+
+    assert wait_until(lambda: answered(stamps[-1]), timeout=10), "the third in order was not answered"
+    assert not answered(stamps[0]) and not answered(stamps[1]) and not answered(50.0)
+    after = h.reply_to(1.3)  # and on from there
+    assert after.objects[0].modes
+
+    def restarted() -> bool:
+        d = h.latest_diag()
+        return d is not None and d.counters.get("restarts", 0) == 1
+
+    assert wait_until(restarted, timeout=10), h.latest_diag()
+    reasons = " | ".join(r.reason for r in h.latest_diag().rejections)
+    assert "1 of 3 in order so far" in reasons and "2 of 3 in order so far" in reasons, reasons
+    assert proc.poll() is None

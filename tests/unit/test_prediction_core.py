@@ -272,6 +272,32 @@ def test_a_scene_after_an_empty_one_gets_what_it_gets_alone():
         assert np.array_equal(after[0], alone[0]) and np.array_equal(after[1], alone[1])
 
 
+def test_a_reset_predicts_an_earlier_time_as_a_fresh_predictor_does():
+    """A source run again from an earlier time (the node resets on it): its traffic gets what
+    it would get from a fresh predictor; without the reset the tracks of before, stamped
+    ahead of the new time, would never expire and the random stream would go on."""
+    lanes = t_junction()
+    params = PredictionParams()
+    car = TrackedObject(track_id=5, x=-60.0, y=0.0, yaw=0.0, v=10.0, width=1.8, length=4.5)
+    other = TrackedObject(track_id=9, x=-100.0, y=0.0, yaw=0.0, v=8.0, width=1.8, length=4.5)
+
+    def run(predictor):
+        return [predictor.step([car], 1.0 + 0.1 * k) for k in range(3)]
+
+    fresh = run(Predictor(params, build_graph(lanes, None, params)))
+    used = Predictor(params, build_graph(lanes, None, params))
+    for k in range(20):
+        used.step([car.model_copy(update={"x": -80.0 + k}), other], 100.0 + 0.1 * k)
+    used.reset()
+    assert len(used.tracks) == 0
+    again = run(used)
+    for a, b in zip(fresh, again, strict=True):
+        for x, y in zip(a.agents[0].modes, b.agents[0].modes, strict=True):
+            assert x.kind == y.kind and x.probability == y.probability
+            assert np.array_equal(x.trajectory, y.trajectory)
+    assert set(used.tracks) == {5}
+
+
 def test_malformed_agents_are_rejected_with_a_reason():
     predictor = Predictor(PredictionParams())
     good = TrackedObject(track_id=1, x=0.0, y=0.0, yaw=0.0, v=1.0, width=1.8, length=4.5)
