@@ -292,7 +292,11 @@ def test_predictions_after_a_jump_in_pipeline_time_wait_for_their_ego_state(deci
     assert (x := h.last_diag()) is None or x.counters.get("ego_sync_timeout", 0) == 0, x
 
 
-def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider) -> None:
+@pytest.mark.parametrize("later", [120.0, 80.0], ids=["forwards", "backwards"])
+def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider, later: float) -> None:
+    """A jump of pipeline time is a new drive, forwards (a simulator's next episode at the
+    same line) and backwards (a source run again from an earlier time, which the prediction
+    admits only once it goes on in order): the pass-judge latch of before must go."""
     proc, h = decider
     h.publish_map_and_route()
 
@@ -307,33 +311,9 @@ def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider) -> None:
         101.0, lambda: publish(101.0, 12.0, False), lambda d: d.decision.kind != "fail_safe"
     )
     assert d.decision.kind == "committed", d
-    # 19 s later (a simulator's next episode at the same line) ego comes at 4 m/s with A3 on
-    # its way: a latch carried over would let ego go ("committed"); restarted, it yields.
-    d = h.until_decision(120.0, lambda: publish(120.0, 4.0, True))
-    assert d.decision.kind == "yield" and d.decision.yield_to == [3], d.decision.reason
-    assert wait_until(
-        lambda: (x := h.last_diag()) is not None and x.counters.get("restarts", 0) >= 1, timeout=5
-    ), h.last_diag()
-
-
-def test_a_jump_back_in_pipeline_time_restarts_the_decisions_memory(decider) -> None:
-    """A source run again from an earlier time (the prediction admits it once it goes on in
-    order) is a new drive as a forward jump is: the pass-judge latch of before must go."""
-    proc, h = decider
-    h.publish_map_and_route()
-
-    def publish(stamp: float, speed: float, agents: bool) -> None:
-        inputs = h.scene.inputs(stamp)
-        h.pubs["ego/state"].put(inputs.ego.model_copy(update={"stamp": stamp, "speed": speed}))
-        preds = inputs.predictions
-        h.pubs["prediction/objects"].put(preds if agents else preds.model_copy(update={"objects": []}))
-
-    d = h.until_decision(
-        101.0, lambda: publish(101.0, 12.0, False), lambda d: d.decision.kind != "fail_safe"
-    )
-    assert d.decision.kind == "committed", d
-    # 21 s earlier, ego at 4 m/s with A3 on its way: latched, ego would go; restarted, it yields.
-    d = h.until_decision(80.0, lambda: publish(80.0, 4.0, True))
+    # ~20 s later or earlier ego comes at 4 m/s with A3 on its way: a latch carried over
+    # would let ego go ("committed"); restarted, it yields.
+    d = h.until_decision(later, lambda: publish(later, 4.0, True))
     assert d.decision.kind == "yield" and d.decision.yield_to == [3], d.decision.reason
     assert wait_until(
         lambda: (x := h.last_diag()) is not None and x.counters.get("restarts", 0) >= 1, timeout=5
