@@ -20,8 +20,10 @@ import numpy as np
 from giveway.bench.cores import core_bench
 from giveway.runtime.node import settle_gc
 from giveway.schemas import decode_envelope, encode, v1, v2
-from giveway.services.fsm import core as fsm_core
+from giveway.services.fsm.machine import transition as fsm_transition
 from giveway.services.fsm.node import behavior_message, decision_from_message
+from giveway.services.fsm.types import FsmState
+from giveway.services.fsm.types import Inputs as FsmInputs
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
@@ -47,7 +49,7 @@ def measure(n: int, cycles: int) -> dict[tuple[str, str], list[float]]:
     bench = core_bench(n)
     scene, lanes, stops, route = bench.scene, bench.lanes, bench.stop_lines, bench.route
     dp, fp, predictor = bench.decider, bench.fsm, bench.predictor
-    d_state, f_state = DeciderState(), fsm_core.FsmState()
+    d_state, f_state = DeciderState(), FsmState()
     threshold = gc.get_threshold()
     settle_gc()
     times: dict[tuple[str, str], list[float]] = {s: [] for s in STEPS}
@@ -84,8 +86,8 @@ def measure(n: int, cycles: int) -> dict[tuple[str, str], list[float]]:
             lap(STEPS[7])
             decision = decode_envelope(data, v1.YieldDecision).message
             lap(STEPS[8])
-            f_inputs = fsm_core.Inputs(decision=decision_from_message(decision), ego_speed=ego.speed)
-            f_state, out = fsm_core.transition(f_state, f_inputs, fp, stamp)
+            f_inputs = FsmInputs(decision=decision_from_message(decision), ego_speed=ego.speed)
+            f_state, out = fsm_transition(f_state, f_inputs, fp, stamp)
             state = behavior_message(out, stamp, (decision.source_stamp, decision.source_seq))
             lap(STEPS[9])
             data = encode(state, seq=k, source="fsm")

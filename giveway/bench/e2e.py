@@ -27,8 +27,10 @@ from giveway.bench.cores import core_bench
 from giveway.bench.floor import HOPS, measure_floor
 from giveway.bench.pipeline import run_pipeline, start_stack
 from giveway.bench.stalls import measure_stalls
-from giveway.services.fsm import core as fsm_core
+from giveway.services.fsm.machine import transition as fsm_transition
 from giveway.services.fsm.node import decision_from_message
+from giveway.services.fsm.types import FsmState
+from giveway.services.fsm.types import Inputs as FsmInputs
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider import reference as decider_reference
@@ -105,7 +107,7 @@ def measure_compute(n: int, cycles: int = 30) -> tuple[dict[str, dict[str, float
     times: dict[str, list[float]] = {"prediction": [], "decider": [], "fsm": []}
     reference_ms: list[float] = []
     identical = True
-    d_state, f_state = DeciderState(), fsm_core.FsmState()
+    d_state, f_state = DeciderState(), FsmState()
     for k in range(cycles + 3):
         stamp = k * 0.1
         objects = scene.objects(stamp)
@@ -118,9 +120,9 @@ def measure_compute(n: int, cycles: int = 30) -> tuple[dict[str, dict[str, float
         decision, next_state = decider_core.decide(inputs, d_state, dp, stamp)
         t3 = time.perf_counter()
         ego = scene.ego(stamp)
-        f_inputs = fsm_core.Inputs(decision=decision_from_message(decision), ego_speed=ego.speed)
+        f_inputs = FsmInputs(decision=decision_from_message(decision), ego_speed=ego.speed)
         t4 = time.perf_counter()
-        f_state, _ = fsm_core.transition(f_state, f_inputs, fp, stamp)
+        f_state, _ = fsm_transition(f_state, f_inputs, fp, stamp)
         t5 = time.perf_counter()
         if k % 5 == 0:
             r0 = time.perf_counter()

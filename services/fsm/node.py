@@ -14,8 +14,9 @@ from giveway.runtime import Node, RuntimeConfig
 from giveway.runtime.history import StampHistory
 from giveway.schemas import Envelope
 from giveway.schemas.v1 import BehaviorState, EgoState, YieldDecision
-from giveway.services.fsm.core import Decision, FsmState, Inputs, Leader, Outputs, transition
+from giveway.services.fsm.machine import transition
 from giveway.services.fsm.params import FsmParams
+from giveway.services.fsm.types import Decision, FsmState, Inputs, Leader, Outputs
 
 DECISION = "decision/yield"
 EGO = "ego/state"

@@ -13,16 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from giveway.runtime.params import load_params
-from giveway.services.fsm.core import (
-    Decision,
-    FsmState,
-    Inputs,
-    Leader,
-    Outputs,
-    stopping_distance,
-    transition,
-)
+from giveway.services.fsm.machine import transition
 from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
+from giveway.services.fsm.stopping import stopping_distance
+from giveway.services.fsm.types import Decision, FsmState, Inputs, Leader, Outputs
 
 P = load_params(FsmParams, DEFAULT_PARAMS)
 DT = 0.1
