@@ -16,7 +16,8 @@ from giveway.runtime.cli_args import add_params_arguments, add_runtime_arguments
 from giveway.runtime.params import ParamsError
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
-from giveway.sim.episode import POLICIES, WARMUP_LEAD, Episode
+from giveway.sim.episode import POLICIES, Episode
+from giveway.sim.warmup import WARMUP_LEAD
 
 # [s] how long the bridge listens for the running pipeline's time before its first frame
 # (the FSM states it at 10 Hz; a second is enough on a loaded machine)

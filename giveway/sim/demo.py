@@ -16,8 +16,9 @@ from giveway.runtime.config import RuntimeConfig
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.bridge_cli import decision_printer, verdict_line
-from giveway.sim.episode import Episode, Trace
+from giveway.sim.episode import Episode
 from giveway.sim.record import decision_line
+from giveway.sim.results import Trace
 from giveway.sim.stack import Stack
 
 

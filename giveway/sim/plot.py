@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import sumolib  # noqa: E402
 
-from giveway.sim.episode import Result, Trace  # noqa: E402
+from giveway.sim.results import Result, Trace  # noqa: E402
 
 
 def birdseye(net_file: Path, trace: Trace, result: Result, out: Path) -> Path:

@@ -3,7 +3,8 @@
 from typing import Any
 
 from giveway.schemas.v1 import YieldDecision
-from giveway.sim.episode import WARMUP_LEAD, Episode
+from giveway.sim.episode import Episode
+from giveway.sim.warmup import WARMUP_LEAD
 
 
 def decision_line(msg: YieldDecision, episode: Episode | None) -> dict[str, Any]:

@@ -5,9 +5,10 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from giveway.sim.episode import Episode, Result
+from giveway.sim.episode import Episode
 from giveway.sim.params import SimParams
 from giveway.sim.pipeline import PipelineLink
+from giveway.sim.results import Result
 from giveway.sim.scenarios import Scenario
 from giveway.sim.stack import Stack
 

@@ -9,9 +9,11 @@ import sumolib
 
 from giveway.schemas.v1 import BehaviorState
 from giveway.sim import referee, scenarios
-from giveway.sim.episode import baseline_speed, center_pose, speed_command, turn_signal
+from giveway.sim.baselines import baseline_speed
 from giveway.sim.params import RefereeParams, load
+from giveway.sim.pipeline_policy import speed_command
 from giveway.sim.route import ego_route_message, lane_route
+from giveway.sim.sumo_io import center_pose, turn_signal
 
 
 def test_center_is_half_a_length_behind_the_front_bumper():
