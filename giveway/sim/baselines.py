@@ -14,6 +14,7 @@ BASELINES = ("never-yield", "always-stop")  # the baselines that command a speed
 
 def baseline_speed(
     policy: str,
+    *,
     s: float,
     speed_limit: float,
     route: LaneRoute,
@@ -56,14 +57,14 @@ def baseline_command(
     limit = traci.lane.getMaxSpeed(lane_id)
     return baseline_speed(
         policy,
-        s if s is not None else 0.0,
-        limit,
-        route,
-        waited,
-        t,
-        0.0,
-        params.baselines.comfort_decel,
-        params.baselines.always_stop_wait,
-        params.referee.stopped_speed,
-        speed,
+        s=s if s is not None else 0.0,
+        speed_limit=limit,
+        route=route,
+        waited=waited,
+        t=t,
+        front_gap=0.0,
+        decel=params.baselines.comfort_decel,
+        wait_s=params.baselines.always_stop_wait,
+        stopped_speed=params.referee.stopped_speed,
+        speed=speed,
     )

@@ -59,25 +59,23 @@ def test_always_stop_brakes_for_the_line_waits_then_goes():
     area = type("A", (), {"stop_s": 100.0, "incoming_lane": "in_0"})()
     route = type("R", (), {"areas": [area]})()
     waited: dict[str, float] = {}
-    args = dict(decel=2.5, wait_s=2.0, stopped_speed=0.1)
-    approach = baseline_speed(
-        "always-stop", 80.0, 13.9, route, waited, 10.0, 0.0, speed=10.0, **args
-    )
+    args = dict(speed_limit=13.9, route=route, front_gap=0.0, decel=2.5, wait_s=2.0, stopped_speed=0.1)
+    approach = baseline_speed("always-stop", s=80.0, waited=waited, t=10.0, speed=10.0, **args)
     assert approach == pytest.approx(math.sqrt(2 * 2.5 * 20.0))
     assert (
-        baseline_speed("always-stop", 99.8, 13.9, route, waited, 11.0, 0.0, speed=0.0, **args)
+        baseline_speed("always-stop", s=99.8, waited=waited, t=11.0, speed=0.0, **args)
         == 0.0
     )
     assert waited == {"in_0": 11.0}
     assert (
-        baseline_speed("always-stop", 99.8, 13.9, route, waited, 12.0, 0.0, speed=0.0, **args)
+        baseline_speed("always-stop", s=99.8, waited=waited, t=12.0, speed=0.0, **args)
         == 0.0
     )
     assert (
-        baseline_speed("always-stop", 99.8, 13.9, route, waited, 13.1, 0.0, speed=0.0, **args)
+        baseline_speed("always-stop", s=99.8, waited=waited, t=13.1, speed=0.0, **args)
         == 13.9
     )
-    assert baseline_speed("never-yield", 99.8, 13.9, route, {}, 0.0, 0.0, speed=0.0, **args) == 13.9
+    assert baseline_speed("never-yield", s=99.8, waited={}, t=0.0, speed=0.0, **args) == 13.9
 
 
 def test_referee_reads_sumo_files_and_applies_its_thresholds(tmp_path: Path):
