@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from giveway.runtime.params import load_params
-from giveway.services.yield_decider import core, reference, scenes
+from giveway.services.yield_decider import core, reference
 from giveway.services.yield_decider.decision import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+from giveway.testing import decider_scenes as scenes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -12,7 +12,7 @@ from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import STREAMS, encode, samples
 from giveway.schemas.v1 import Diagnostics, EgoState, YieldDecision
 from giveway.schemas.v1.common import MAX_AGENTS
-from giveway.services.yield_decider import scenes
+from giveway.testing import decider_scenes as scenes
 
 SERVICE = "yield_decider"
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from giveway.runtime.params import load_params
-from giveway.services.yield_decider import core, reference, scenes
+from giveway.services.yield_decider import core, reference
 from giveway.services.yield_decider.decision import (
     DeciderState,
     arrival_times,
@@ -16,6 +16,7 @@ from giveway.services.yield_decider.decision import (
     start_delay,
 )
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+from giveway.testing import decider_scenes as scenes
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
 

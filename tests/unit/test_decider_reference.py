@@ -11,9 +11,10 @@ import pytest
 import yaml
 
 from giveway.runtime.params import ParamsError, load_params
-from giveway.services.yield_decider import core, reference, scenes
+from giveway.services.yield_decider import core, reference
 from giveway.services.yield_decider.decision import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+from giveway.testing import decider_scenes as scenes
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
 README = Path(DEFAULT_PARAMS).with_name("README.md")

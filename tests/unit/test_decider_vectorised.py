@@ -8,9 +8,10 @@ import pytest
 from giveway.runtime.params import load_params
 from giveway.schemas import decode, encode
 from giveway.schemas.v1 import YieldDecision
-from giveway.services.yield_decider import core, decision, reference, scenes
+from giveway.services.yield_decider import core, decision, reference
 from giveway.services.yield_decider.decision import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+from giveway.testing import decider_scenes as scenes
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
 

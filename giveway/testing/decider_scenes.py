@@ -1,4 +1,4 @@
-"""Hand-built scenes for the unit tests and the benchmark: lanes as straight and arc
+"""Hand-built scenes for the yield decider's unit tests and benchmark: lanes as straight and arc
 polylines, predictions as timed trajectories along lanes (paper Figures 1, 4 and 5).
 
 Right-hand traffic, lanes 3.5 m wide, metres and radians in a flat map frame.
