@@ -24,7 +24,7 @@ from giveway.services.fsm import core as fsm_core
 from giveway.services.fsm.node import behavior_message, decision_from_message
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
-from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState
 
 # (hop or stage, step): in pipeline order; "compute" rows are the cores, the rest overhead
 STEPS = (

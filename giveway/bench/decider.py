@@ -10,7 +10,7 @@ import numpy as np
 
 from giveway.runtime.params import load_params
 from giveway.services.yield_decider import core, reference
-from giveway.services.yield_decider.decision import DeciderState
+from giveway.services.yield_decider.inputs import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 from giveway.testing import decider_scenes as scenes
 
@@ -34,11 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _times(fn, inputs, params, n: int) -> list[float]:
-    fn(inputs, DeciderState(), params, inputs.predictions.stamp)  # warm-up
+    # every cycle from a fresh decision state, with the memo of the latched route and map
+    # kept as the node keeps it
+    memo = DeciderState().memo
+    fn(inputs, DeciderState(memo=memo), params, inputs.predictions.stamp)  # warm-up
     out = []
     for _ in range(n):
         t0 = time.perf_counter()
-        fn(inputs, DeciderState(), params, inputs.predictions.stamp)
+        fn(inputs, DeciderState(memo=memo), params, inputs.predictions.stamp)
         out.append((time.perf_counter() - t0) * 1e3)
     return out
 

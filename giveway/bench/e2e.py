@@ -32,7 +32,7 @@ from giveway.services.fsm.node import decision_from_message
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider import reference as decider_reference
-from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

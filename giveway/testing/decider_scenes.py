@@ -23,7 +23,7 @@ from giveway.schemas.v1 import (
     TrackedObject,
 )
 from giveway.schemas.v2 import Mode, PredictedObject, PredictedObjects
-from giveway.services.yield_decider.decision import DeciderInputs
+from giveway.services.yield_decider.inputs import DeciderInputs
 
 STAMP = 100.0
 HASH = "scenes00"

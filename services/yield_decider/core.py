@@ -1,307 +1,158 @@
-"""The functional core of the yield decider, vectorised with numpy.
+"""The decider's core entry: ``decide(inputs, state, params, now)`` runs the method's steps
+in order — inputs, route frame, filter 1 and the leader, the yield area, ego's timing, the
+agent paths, filter 2 and the collision check, the verdicts, the variant — with the
+vectorised evaluator. ``decide_with`` takes any evaluator (``reference`` plugs in its loops).
 
-``decide(inputs, state, params, now) -> (YieldDecision, DeciderState)`` is pure: no Zenoh,
-no clock. Filter 1 (route followers, paper eq. 1-2) runs for all agents at once; filter 2
-(behavioural intersects) and the collision check (eq. 4-5) run over the flat array of
-every densified point of every mode against the route waypoints of the window, which are
-grouped in blocks so that only the pairs of a point and a nearby block are ever computed.
+Pure: no Zenoh, no clock; ``now`` is pipeline time. The only memory is the state, passed in
+and returned.
 """
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 
-import numpy as np
-
-from giveway.geometry import wrap_angle
-from giveway.schemas.v1 import YieldDecision
-from giveway.schemas.v2 import PredictedObject
-from giveway.services.yield_decider.decision import (
-    Area,
-    DeciderInputs,
-    DeciderState,
-    EgoView,
+from giveway.schemas.v1 import AgentVerdict, EgoState, FailSafe, Leader, NoYieldArea, YieldDecision
+from giveway.schemas.v2 import PredictedObject, PredictedObjects
+from giveway.services.yield_decider import vectorised
+from giveway.services.yield_decider.agent_paths import Path, agent_paths
+from giveway.services.yield_decider.area import find_area
+from giveway.services.yield_decider.evaluator import (
+    OUT_OF_RANGE,
+    FollowerFn,
     FollowerResult,
-    Path,
+    PathFn,
     PathResult,
-    RouteFrame,
-    closing_time,
-    decide_with,
 )
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState, missing_inputs
 from giveway.services.yield_decider.params import DeciderParams
+from giveway.services.yield_decider.route_frame import RouteFrame, ego_on_route
+from giveway.services.yield_decider.timing import ego_view
+from giveway.services.yield_decider.variant import choose
+from giveway.services.yield_decider.verdict import agent_verdict, aggregate, leader_of
 
-__all__ = ["DeciderInputs", "DeciderState", "decide", "check_paths", "route_followers"]
+__all__ = ["decide", "decide_with"]
 
 
 def decide(
     inputs: DeciderInputs, state: DeciderState, params: DeciderParams, now: float
 ) -> tuple[YieldDecision, DeciderState]:
-    return decide_with(route_followers, check_paths, inputs, state, params, now)
-
-
-def _sq_dist(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Squared distances between every point ``x, y`` (P,) and every point of ``w`` (N, 2)."""
-    dx = np.subtract.outer(x, w[:, 0])
-    dx *= dx
-    dy = np.subtract.outer(y, w[:, 1])
-    dy *= dy
-    dx += dy
-    return dx
-
-
-def route_followers(
-    frame: RouteFrame, objects: Sequence[PredictedObject], params: DeciderParams
-) -> list[FollowerResult]:
-    if not objects:
-        return []
-    pose = np.array(
-        [
-            (o.object.x - frame.origin[0], o.object.y - frame.origin[1], o.object.yaw)
-            for o in objects
-        ]
+    """One decision with the vectorised evaluator, and the state for the next cycle."""
+    return decide_with(
+        inputs,
+        state,
+        params,
+        now,
+        followers_fn=vectorised.route_followers,
+        paths_fn=vectorised.check_paths,
     )
-    xy, th = pose[:, :2], pose[:, 2]
-    n = len(frame.xy)
-    i0 = np.minimum(np.argmin(_sq_dist(xy[:, 0], xy[:, 1], frame.xy), axis=1), n - 2)
-    p0, p1 = frame.xy[i0], frame.xy[i0 + 1]
-    c, s = np.cos(th), np.sin(th)
-    d0, d1 = p0 - xy, p1 - xy
-    x0, y0 = c * d0[:, 0] + s * d0[:, 1], -s * d0[:, 0] + c * d0[:, 1]
-    x1, y1 = c * d1[:, 0] + s * d1[:, 1], -s * d1[:, 0] + c * d1[:, 1]
-    dx = x1 - x0
-    ok = np.abs(dx) > 1e-9
-    safe_dx = np.where(ok, dx, 1.0)
-    b = np.where(ok, y0 - (y1 - y0) / safe_dx * x0, np.inf)
-    dth = wrap_angle(frame.yaw[i0] - th)
-    follower = (np.abs(b) < params.lane_assignment_threshold) & (
-        np.abs(dth) < params.max_yaw_deviation_rad
+
+
+def decide_with(
+    inputs: DeciderInputs,
+    state: DeciderState,
+    params: DeciderParams,
+    now: float,
+    *,
+    followers_fn: FollowerFn,
+    paths_fn: PathFn,
+) -> tuple[YieldDecision, DeciderState]:
+    """One decision with the evaluator ``followers_fn`` (filter 1) and ``paths_fn`` (filter 2
+    and the collision check)."""
+    preds = inputs.predictions
+    missing, reason = missing_inputs(inputs, params, now)
+    if reason is not None:
+        return _fail_safe(preds, state, reason, missing)
+    ego, route, stop_lines, lanes_msg = inputs.ego, inputs.route, inputs.stop_lines, inputs.lanes
+    assert (
+        ego is not None and route is not None and stop_lines is not None and lanes_msg is not None
     )
-    if params.follower_lane_check:
-        on_route = np.array(
-            [not o.lane_ids or not frame.lanes.isdisjoint(o.lane_ids) for o in objects]
-        )
-        follower &= on_route
-    seg = p1 - p0
-    u = seg / np.hypot(seg[:, 0], seg[:, 1])[:, None]
-    s_along = frame.s[i0] + ((xy - p0) * u).sum(1)
+    index = state.memo.map_index(lanes_msg)
+    lanes = index.lanes
+    frame = state.memo.route_frame(route, params)
+    s_ego, offset = ego_on_route(frame, ego)
+    if not offset <= params.max_route_offset:
+        reason = f"ego is {offset:.3g} m from its route (limit {params.max_route_offset} m)"
+        return _fail_safe(preds, state, reason, [])
+    objects = preds.objects
+    near, f1 = _followers(followers_fn, frame=frame, objects=objects, ego=ego, params=params)
+    leader = leader_of(objects, f1, s_ego, ego)
+    area = find_area(
+        frame, s_ego=s_ego, stop_lines=stop_lines, lanes=lanes, params=params, front=ego.dimensions.length / 2.0
+    )
+    if area is None:
+        agents = [agent_verdict(objects[i], r, "route_follower") for i, r in enumerate(f1) if r.follower]
+        variant = NoYieldArea(horizon=params.planning_horizon, agents=agents)
+        return _wrap(preds, variant, leader), DeciderState(last_kind=variant.kind, memo=state.memo)
+    if state.stop_line != area.stop_line.id:
+        # a new line starts fresh, but a fail-safe just before still forbids committing
+        carried = state.last_kind if state.last_kind == "fail_safe" else None
+        state = DeciderState(stop_line=area.stop_line.id, last_kind=carried, memo=state.memo)
+    view = ego_view(
+        frame, s_ego=s_ego, ego=ego, s_end=area.s_end, lanes=lanes, state=state, now=now, params=params
+    )
+    skip = [r.follower or not k for r, k in zip(f1, near, strict=True)]
+    paths = agent_paths(
+        area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params
+    )
+    results = paths_fn(frame, view, area, paths, params)
+    agents = _verdicts(objects=objects, f1=f1, paths=paths, results=results, params=params)
+    variant, state = choose(area=area, agents=agents, objects=objects, ego=ego, state=state, params=params, now=now)
+    return _wrap(preds, variant, leader), state
+
+
+def _fail_safe(
+    preds: PredictedObjects, state: DeciderState, reason: str, missing: list[str]
+) -> tuple[YieldDecision, DeciderState]:
+    return _wrap(preds, FailSafe(reason=reason, missing_inputs=missing), None), replace(
+        state, last_kind="fail_safe"
+    )
+
+
+def _followers(
+    followers_fn: FollowerFn,
+    *,
+    frame: RouteFrame,
+    objects: Sequence[PredictedObject],
+    ego: EgoState,
+    params: DeciderParams,
+) -> tuple[list[bool], list[FollowerResult]]:
+    """Which agents are within ``agent_range`` of ego, and filter 1 for each (agents out of
+    range are neither followers nor checked: their poses may overflow)."""
+    near = [
+        math.hypot(o.object.x - ego.pose.x, o.object.y - ego.pose.y) <= params.agent_range
+        for o in objects
+    ]
+    near_f1 = iter(followers_fn(frame, [o for o, k in zip(objects, near, strict=True) if k], params))
+    return near, [next(near_f1) if k else OUT_OF_RANGE for k in near]
+
+
+def _verdicts(
+    *,
+    objects: Sequence[PredictedObject],
+    f1: list[FollowerResult],
+    paths: list[Path],
+    results: list[PathResult],
+    params: DeciderParams,
+) -> list[AgentVerdict]:
+    """One verdict per agent, in the agents' order: followers as such, the others over the
+    results of their modes' paths."""
+    by_agent: dict[int, list[tuple[Path, PathResult]]] = {}
+    for p, r in zip(paths, results, strict=True):
+        by_agent.setdefault(p.agent, []).append((p, r))
     return [
-        FollowerResult(f, bb if math.isfinite(bb) else None, d, sa)
-        for f, bb, d, sa in zip(
-            follower.tolist(), b.tolist(), dth.tolist(), s_along.tolist(), strict=True
-        )
+        agent_verdict(obj, f1[i], "route_follower")
+        if f1[i].follower
+        else aggregate(obj, f1[i], by_agent.get(i, []), params)
+        for i, obj in enumerate(objects)
     ]
 
 
-def _densify(pts: np.ndarray, run: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-    """Insert points into rows (t, x, y, yaw) so consecutive points of a run are at most
-    ``spacing`` apart. Returns the points and, for each, the raw point it starts from."""
-    same = np.concatenate((run[1:] == run[:-1], [False]))
-    nxt = np.arange(pts.shape[1]) + same  # a run's last point interpolates towards itself
-    n = np.where(
-        same,
-        np.maximum(1, np.ceil(np.hypot(pts[1, nxt] - pts[1], pts[2, nxt] - pts[2]) / spacing)),
-        1.0,
+def _wrap(preds: PredictedObjects, variant, leader: Leader | None) -> YieldDecision:
+    """The variant as the message for the predictions it answers."""
+    return YieldDecision(
+        stamp=preds.stamp,
+        source_stamp=preds.source_stamp,
+        source_seq=preds.source_seq,
+        decision=variant,
+        leader=leader,
     )
-    count = n.astype(np.int64)
-    src = np.repeat(np.arange(pts.shape[1]), count)
-    frac = (np.arange(len(src)) - np.repeat(np.cumsum(count) - count, count)) / n[src]
-    out = pts[:, src]
-    out[:3] += frac * (pts[:3, nxt[src]] - out[:3])
-    return out, src
-
-
-_NONE, _BEFORE, _VOI = (
-    PathResult(status="none"),
-    PathResult(status="before"),
-    PathResult(status="voi"),
-)
-
-_CHUNK = 8
-_FAR = 1e9  # [m] where padding waypoints sit: no agent point is ever near them
-
-
-class _Chunks:
-    """Waypoints in fixed blocks of ``_CHUNK`` consecutive ones (the last padded far away),
-    each with a centre and a radius: a waypoint within r of a point has its block's centre
-    within r + the block's radius, so exact distances are computed only for the few blocks
-    near each point, block by block as dense (blocks, _CHUNK) arrays."""
-
-    def __init__(self, w: np.ndarray, yaw: np.ndarray) -> None:
-        nw = len(w)
-        nc = -(-nw // _CHUNK)
-        pad = nc * _CHUNK - nw
-        self.x = np.concatenate((w[:, 0], np.full(pad, _FAR))).reshape(nc, _CHUNK)
-        self.y = np.concatenate((w[:, 1], np.full(pad, _FAR))).reshape(nc, _CHUNK)
-        self.cos = np.concatenate((np.cos(yaw), np.zeros(pad)))
-        self.sin = np.concatenate((np.sin(yaw), np.zeros(pad)))
-        self.centre = w[np.minimum(np.arange(nc) * _CHUNK + _CHUNK // 2, nw - 1)]
-        c_of = np.arange(nw) // _CHUNK
-        self.radius = np.zeros(nc)
-        np.maximum.at(self.radius, c_of, np.hypot(*(w - self.centre[c_of]).T))
-
-    def from_index(self, k0: int) -> tuple[np.ndarray, np.ndarray]:
-        """The blocks' coordinates with the waypoints before ``k0`` moved far away."""
-        x, y = self.x.copy(), self.y.copy()
-        x.ravel()[:k0] = _FAR
-        y.ravel()[:k0] = _FAR
-        return x, y
-
-
-def _firsts(a: np.ndarray) -> np.ndarray:
-    """Where each run of equal values of ``a`` starts (none for an empty ``a``)."""
-    return np.nonzero(np.concatenate(([len(a) > 0], a[1:] != a[:-1])))[0]
-
-
-def _flatten(paths: Sequence[Path], origin: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Every point of every path relative to ``origin`` as rows (t, x, y, yaw), and its path;
-    each path's (n, 5) points together and in order. Speed is dropped: nothing below uses it."""
-    lens = [len(p.points) for p in paths]
-    raw = np.concatenate([p.points for p in paths])[:, :4].T.copy()
-    raw[1] -= origin[0]
-    raw[2] -= origin[1]
-    return raw, np.repeat(np.arange(len(paths), dtype=np.int64), lens)
-
-
-def check_paths(
-    frame: RouteFrame, ego: EgoView, area: Area, paths: Sequence[Path], params: DeciderParams
-) -> list[PathResult]:
-    if not paths:
-        return []
-    raw, raw_pid = _flatten(paths, frame.origin)
-
-    c0 = int(np.searchsorted(frame.s, ego.s - params.rear_distance, side="left"))
-    c1 = int(np.searchsorted(frame.s, area.s_end, side="right"))
-    c1 = max(c1, c0 + 1)
-    w, s_w, yaw_w = frame.xy[c0:c1], frame.s[c0:c1], frame.yaw[c0:c1]
-    half_l = ego.length / 2.0 + params.longitudinal_safety
-    half_w = ego.width / 2.0 + params.lateral_safety
-    _, _, _, joins, length, width, speed = zip(*paths, strict=True)
-    joins, length, width, speed = np.array(joins), np.array(length), np.array(width), np.array(speed)
-    reach_all = np.hypot(half_l, half_w) + 0.5 * np.hypot(length, width)
-    half_length, half_width = length / 2.0, width / 2.0
-
-    # Only points near the window's bounding box can meet the route or touch ego's box.
-    # A raw segment with any such point has both ends within one segment length of the
-    # box, so far segments are dropped before densifying; a run is a stretch of kept points.
-    margin = max(params.intersect_distance, float(reach_all.max()))
-    (x_lo, y_lo), (x_hi, y_hi) = w.min(0) - margin, w.max(0) + margin
-    same_path = raw_pid[1:] == raw_pid[:-1]
-    seg_len = np.hypot(np.diff(raw[1]), np.diff(raw[2]))
-    grow = float(seg_len[same_path].max()) if same_path.any() else 0.0
-    x, y = raw[1], raw[2]
-    keep = (x >= x_lo - grow) & (x <= x_hi + grow) & (y >= y_lo - grow) & (y <= y_hi + grow)
-    boundary = np.concatenate(([True], ~same_path | ~keep[:-1]))
-    run = np.cumsum(boundary)[keep]
-    kept = np.nonzero(keep)[0]
-    results = [_NONE] * len(paths)
-    if len(kept) == 0:
-        return results
-    pts, src = _densify(raw[:, kept], run, params.path_spacing)
-    pid = raw_pid[kept][src]
-    x, y = pts[1], pts[2]
-    near = np.nonzero((x >= x_lo) & (x <= x_hi) & (y >= y_lo) & (y <= y_hi))[0]
-    if len(near) == 0:
-        return results
-    pts, pid = pts[:, near], pid[near]
-    pt, px, py, pyaw = pts
-
-    # filter 2: the first point of each mode with a waypoint within intersect_distance,
-    # and there the nearest waypoint (the first of equally near ones). Points, and so the
-    # pairs below, are in path order with each path's points together.
-    chunks = _Chunks(w, yaw_w)
-    centre_d2 = _sq_dist(px, py, chunks.centre)
-    pi, ci = np.nonzero(centre_d2 < (params.intersect_distance + chunks.radius) ** 2)
-    dx = px[pi, None] - chunks.x[ci]
-    dy = py[pi, None] - chunks.y[ci]
-    meets = pi[((dx * dx + dy * dy) < params.intersect_distance**2).any(axis=1)]
-    fp = meets[_firsts(pid[meets])]
-    met = pid[fp]
-    nearest = np.argmin(_sq_dist(px[fp], py[fp], w), axis=1)
-    has_meet = np.zeros(len(paths), dtype=bool)
-    has_meet[met] = True
-    s_meet = np.full(len(paths), np.inf)
-    s_meet[met] = s_w[nearest]
-    before = has_meet & (s_meet < area.s_stop - params.stop_line_tolerance) & joins
-    voi = has_meet & ~before
-    results = [
-        _VOI if v else (_BEFORE if bf else _NONE)
-        for v, bf in zip(voi.tolist(), before.tolist(), strict=True)
-    ]
-    if not voi.any():
-        return results
-
-    # collision check (eq. 4-5) over pairs of VOI points and route waypoints ahead of ego
-    k0 = int(np.searchsorted(s_w, ego.s, side="left"))
-    if k0 >= len(w):
-        return results
-    vp = np.nonzero(voi[pid])[0]
-    reach = reach_all[pid[vp]]
-    bx, by = chunks.from_index(k0)
-    c_live = k0 // _CHUNK  # the first block with a waypoint ahead of ego
-    pi, ci = np.nonzero(
-        centre_d2[vp, c_live:] < (reach[:, None] + chunks.radius[None, c_live:]) ** 2
-    )
-    ci += c_live
-    dx = px[vp[pi], None] - bx[ci]
-    dy = py[vp[pi], None] - by[ci]
-    row, col = np.nonzero(dx * dx + dy * dy < (reach[pi] ** 2)[:, None])
-    # pairs within reach, in the order point, then waypoint
-    flat = row * _CHUNK + col
-    dx, dy = dx.ravel()[flat], dy.ravel()[flat]
-    q = vp[pi[row]]
-    n = ci[row] * _CHUNK + col
-    cw, sw = chunks.cos[n], chunks.sin[n]
-    lon = dx * cw + dy * sw
-    lat = dy * cw - dx * sw
-    # cos and sin of (agent yaw - waypoint yaw) by the difference formulas: two trig calls
-    # per point instead of two per pair (the reference's cos(yaw - yaw_k), up to rounding)
-    cq, sq = np.cos(pyaw), np.sin(pyaw)
-    cq, sq = cq[q], sq[q]
-    cos_d = cq * cw + sq * sw
-    cp = np.abs(cos_d)
-    sp = np.abs(sq * cw - cq * sw)
-    path_of = pid[q]
-    al, aw = half_length[path_of], half_width[path_of]
-    lon_gap = np.abs(lon) - (half_l + cp * al + sp * aw)
-    lat_gap = np.abs(lat) - (half_w + sp * al + cp * aw)
-    box = np.nonzero((lon_gap < 0.0) & (lat_gap < 0.0))[0]
-    if len(box) == 0:
-        return results
-    lon_gap, lat_gap, path_of = lon_gap[box], lat_gap[box], path_of[box]
-    s_n = s_w[n[box]]
-    lag = pt[q[box]] - ego.arrival[c0:c1][n[box]]  # > 0: the agent gets there after ego
-    ttc = np.abs(lag)
-    # an agent driving ego's way is followed or follows: a following gap, not a crossing one
-    follows = cos_d[box] > params.follow_heading_cos
-    after = np.where(
-        follows,
-        params.follow_time_threshold + closing_time(speed[path_of], ego.speed[c0:c1][n[box]], params),
-        params.time_threshold,
-    )
-    before = np.where(follows, params.follow_time_threshold, params.lead_time_threshold)
-    hit = (lag < after) & (lag > -before)
-    # A mode collides when any of its pairs does; the reported pair is its colliding pair
-    # of least TTC, else its in-box pair of least TTC (the first of equal ones). A mode's
-    # pairs are consecutive.
-    start = _firsts(path_of)
-    size = np.diff(np.append(start, len(path_of)))
-    hit_any = np.logical_or.reduceat(hit, start)
-    kind = np.where(np.repeat(hit_any, size), hit, True)  # pairs of the reported kind
-    least = np.minimum.reduceat(np.where(kind, ttc, np.inf), start)
-    tied = np.nonzero(kind & (ttc == np.repeat(least, size)))[0]
-    lead = tied[_firsts(path_of[tied])]
-    # the conflict starts at the least arc length of the pairs of the reported kind
-    counted = np.where(kind, s_n, np.inf)
-    min_s = np.zeros(len(paths))
-    min_s[path_of[start]] = np.minimum.reduceat(counted, start)
-    boxed = path_of[lead]
-    for p, c, t, lat, lon, cs in zip(
-        boxed.tolist(),
-        hit_any.tolist(),
-        ttc[lead].tolist(),
-        lat_gap[lead].tolist(),
-        lon_gap[lead].tolist(),
-        min_s[boxed].tolist(),
-        strict=True,
-    ):
-        results[p] = PathResult("voi", True, c, t, lat, lon, cs)
-    return results

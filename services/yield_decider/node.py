@@ -11,7 +11,7 @@ from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import EgoRoute, EgoState, FailSafe, MapLanes, StopLines, YieldDecision
 from giveway.schemas.v2 import PredictedObjects
 from giveway.services.yield_decider import core
-from giveway.services.yield_decider.decision import DeciderInputs, DeciderState, missing_inputs
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState, missing_inputs
 from giveway.services.yield_decider.params import DeciderParams
 
 SERVICE = "yield_decider"

@@ -1,6 +1,6 @@
 """A straightforward pure-Python implementation of the same decision, written the way the
 authors' C++ loops (``EvaluateRolloutForPredictiveYielding``): per agent, per mode, per
-trajectory point, per route waypoint. It exists to check the vectorised core
+trajectory point, per route waypoint. It exists to check the vectorised evaluator
 (identical decisions on the same inputs) and to measure what the vectorisation buys.
 """
 
@@ -9,20 +9,14 @@ from collections.abc import Sequence
 
 from giveway.schemas.v1 import YieldDecision
 from giveway.schemas.v2 import PredictedObject
-from giveway.services.yield_decider.decision import (
-    Area,
-    DeciderInputs,
-    DeciderState,
-    EgoView,
-    FollowerResult,
-    Path,
-    PathResult,
-    RouteFrame,
-    closing_time,
-    decide_with,
-    point_list,
-)
+from giveway.services.yield_decider.agent_paths import Path, point_list
+from giveway.services.yield_decider.area import Area
+from giveway.services.yield_decider.core import decide_with
+from giveway.services.yield_decider.evaluator import FollowerResult, PathResult
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState
 from giveway.services.yield_decider.params import DeciderParams
+from giveway.services.yield_decider.route_frame import RouteFrame
+from giveway.services.yield_decider.timing import EgoView, closing_time
 
 __all__ = ["decide"]
 
@@ -30,7 +24,7 @@ __all__ = ["decide"]
 def decide(
     inputs: DeciderInputs, state: DeciderState, params: DeciderParams, now: float
 ) -> tuple[YieldDecision, DeciderState]:
-    return decide_with(route_followers, check_paths, inputs, state, params, now)
+    return decide_with(inputs, state, params, now, followers_fn=route_followers, paths_fn=check_paths)
 
 
 def _wrap(a: float) -> float:

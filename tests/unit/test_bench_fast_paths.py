@@ -13,13 +13,9 @@ from giveway.bench.pipeline import source_seq_of
 from giveway.schemas import encode, v1, v2
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
-from giveway.services.yield_decider.decision import (
-    DeciderInputs,
-    DeciderState,
-    FollowerResult,
-    PathResult,
-    _verdict,
-)
+from giveway.services.yield_decider.evaluator import FollowerResult, PathResult
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState
+from giveway.services.yield_decider.verdict import agent_verdict
 
 
 @pytest.fixture(scope="module")
@@ -67,12 +63,12 @@ _FOLLOWER = FollowerResult(follower=False, b=1.0, dtheta=0.5, s_along=3.0)
 )
 def test_a_verdict_the_schema_refuses_still_raises_its_error(cycles, verdict, result, field):
     with pytest.raises(ValidationError, match=field):
-        _verdict(_obj(cycles), _FOLLOWER, verdict, 0 if result is not None else None, result)
+        agent_verdict(_obj(cycles), _FOLLOWER, verdict, 0 if result is not None else None, result)
 
 
 def test_a_verdict_keeps_the_values_validation_would_give(cycles):
     obj = _obj(cycles)
-    got = _verdict(obj, _FOLLOWER, "no_conflict", 0, PathResult("voi", ttc=2.0, conflict_s=-1.0))
+    got = agent_verdict(obj, _FOLLOWER, "no_conflict", 0, PathResult("voi", ttc=2.0, conflict_s=-1.0))
     expected = v1.AgentVerdict(
         track_id=obj.object.track_id, verdict="no_conflict", lateral_offset=1.0, heading_difference=0.5,
         mode_index=0, mode_kind=obj.modes[0].kind, probability=obj.modes[0].probability, ttc=2.0,

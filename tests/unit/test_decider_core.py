@@ -10,7 +10,7 @@ import pytest
 from giveway.runtime.params import load_params
 from giveway.schemas.v2 import PredictedObjects
 from giveway.services.yield_decider import core
-from giveway.services.yield_decider.decision import DeciderInputs, DeciderState
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 from giveway.testing import decider_scenes as scenes
 

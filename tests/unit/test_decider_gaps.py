@@ -7,15 +7,11 @@ import pytest
 
 from giveway.runtime.params import load_params
 from giveway.services.yield_decider import core, reference
-from giveway.services.yield_decider.decision import (
-    DeciderState,
-    arrival_times,
-    cached_route_frame,
-    ego_on_route,
-    map_index,
-    start_delay,
-)
+from giveway.services.yield_decider.inputs import DeciderState
+from giveway.services.yield_decider.memo import DeciderMemo
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+from giveway.services.yield_decider.route_frame import ego_on_route
+from giveway.services.yield_decider.timing import arrival_times, start_delay
 from giveway.testing import decider_scenes as scenes
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
@@ -29,10 +25,12 @@ def _arrivals(speed: float, params: DeciderParams = P):
     sc = scenes.highway_merge()
     inputs = sc.inputs()
     ego = inputs.ego.model_copy(update={"speed": speed})
-    frame = cached_route_frame(inputs.route, params)
+    memo = DeciderMemo()
+    frame = memo.route_frame(inputs.route, params)
     s_ego, _ = ego_on_route(frame, ego)
-    lanes = map_index(inputs.lanes).lanes
-    return frame, s_ego, arrival_times(frame, s_ego, speed, s_ego + 60.0, lanes, params)[0]
+    lanes = memo.map_index(inputs.lanes).lanes
+    t, _ = arrival_times(frame, s_ego=s_ego, speed=speed, s_end=s_ego + 60.0, lanes=lanes, params=params)
+    return frame, s_ego, t
 
 
 def test_a_standing_ego_reaches_a_waypoint_as_it_accelerates():
@@ -157,12 +155,13 @@ def test_ego_is_modelled_braking_comfortably_to_a_lower_limit_ahead():
     # and slows at comfort_deceleration before it, not at the lane's first waypoint.
     sc = scenes.highway_merge()
     inputs = sc.inputs()
-    frame = cached_route_frame(inputs.route, P)
+    memo = DeciderMemo()
+    frame = memo.route_frame(inputs.route, P)
     s_ego, _ = ego_on_route(frame, inputs.ego)
-    lanes = map_index(inputs.lanes).lanes
+    lanes = memo.map_index(inputs.lanes).lanes
     lanes = {**lanes, "m2": lanes["m2"].model_copy(update={"speed_limit": 8.0})}
     params = with_params(ego_max_speed=22.2)
-    t, v = arrival_times(frame, s_ego, 12.0, s_ego + 60.0, lanes, params)
+    t, v = arrival_times(frame, s_ego=s_ego, speed=12.0, s_end=s_ego + 60.0, lanes=lanes, params=params)
     s_turn = frame.s[np.argmax(np.array(frame.lane_ids) == "m2")]
     on = (frame.s >= s_turn) & (frame.s <= s_ego + 60.0)
     np.testing.assert_allclose(v[on], 8.0, atol=1e-9)

@@ -12,7 +12,7 @@ import yaml
 
 from giveway.runtime.params import ParamsError, load_params
 from giveway.services.yield_decider import core, reference
-from giveway.services.yield_decider.decision import DeciderState
+from giveway.services.yield_decider.inputs import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 from giveway.testing import decider_scenes as scenes
 

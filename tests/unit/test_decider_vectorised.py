@@ -8,9 +8,12 @@ import pytest
 from giveway.runtime.params import load_params
 from giveway.schemas import decode, encode
 from giveway.schemas.v1 import YieldDecision
-from giveway.services.yield_decider import core, decision, reference
-from giveway.services.yield_decider.decision import DeciderState
+from giveway.services.yield_decider import agent_paths, core, reference, reprediction, vectorised
+from giveway.services.yield_decider.area import find_area
+from giveway.services.yield_decider.inputs import DeciderState
+from giveway.services.yield_decider.memo import DeciderMemo
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
+from giveway.services.yield_decider.route_frame import ego_on_route
 from giveway.testing import decider_scenes as scenes
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
@@ -80,7 +83,7 @@ def test_densify_inserts_the_points_the_reference_inserts():
         paths.append([(t[i], xy[i, 0], xy[i, 1], yaw[i], 1.0) for i in range(k)])
     rows = np.array([p[:4] for path in paths for p in path]).T
     run = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
-    got, src = core._densify(rows, run, 2.0)
+    got, src = vectorised._densify(rows, run, 2.0)
     dense = [reference._densify(path, 2.0, (0.0, 0.0)) for path in paths]
     want = np.array([q for path in dense for q in path])
     assert got.shape == (4, len(want))
@@ -92,13 +95,22 @@ def test_densify_inserts_the_points_the_reference_inserts():
 def _crowded_paths():
     """The crowded scene's agents as the decider's paths, with the map index and objects."""
     inputs = scenes.crowded(40, 2).inputs()
-    frame = decision.cached_route_frame(inputs.route, P)
-    s_ego, _ = decision.ego_on_route(frame, inputs.ego)
-    index = decision.map_index(inputs.lanes)
-    area = decision.find_area(frame, s_ego, inputs.stop_lines, index.lanes, P)
+    memo = DeciderMemo()
+    frame = memo.route_frame(inputs.route, P)
+    s_ego, _ = ego_on_route(frame, inputs.ego)
+    index = memo.map_index(inputs.lanes)
+    area = find_area(frame, s_ego=s_ego, stop_lines=inputs.stop_lines, lanes=index.lanes, params=P)
     assert area is not None
     objects = inputs.predictions.objects
-    paths = decision.agent_paths(area, inputs.ego, objects, [False] * len(objects), index, inputs.stop_lines, P)
+    paths = agent_paths.agent_paths(
+        area=area,
+        ego=inputs.ego,
+        objects=objects,
+        skip=[False] * len(objects),
+        index=index,
+        stop_lines=inputs.stop_lines,
+        params=P,
+    )
     return paths, index, objects
 
 
@@ -111,7 +123,7 @@ def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_point
     assert again and kept
     for p in again:
         assert abs(objects[p.agent].object.v) < P.slow_agent_threshold
-        pts = decision.point_list(p.points)
+        pts = agent_paths.point_list(p.points)
         assert all(isinstance(q, tuple) and len(q) == 5 for q in pts)
         assert pts[0][0] == 0.0 and pts[-1][0] == pytest.approx(P.reprediction_horizon)
     for p in kept:
@@ -120,24 +132,25 @@ def test_slow_agents_are_repredicted_as_arrays_that_the_reference_reads_as_point
 
 def test_route_frame_is_reused_for_the_same_route_only():
     inputs = scenes.figure4().inputs()
-    a = decision.cached_route_frame(inputs.route, P)
-    assert decision.cached_route_frame(inputs.route, P) is a
+    memo = DeciderMemo()
+    a = memo.route_frame(inputs.route, P)
+    assert memo.route_frame(inputs.route, P) is a
     other = inputs.route.model_copy()
-    b = decision.cached_route_frame(other, P)
+    b = memo.route_frame(other, P)
     assert b is not a
     np.testing.assert_array_equal(a.xy, b.xy)
     coarse = DeciderParams.model_validate({**P.model_dump(), "route_spacing": 2.0})
-    assert len(decision.cached_route_frame(other, coarse).s) < len(b.s)
+    assert len(memo.route_frame(other, coarse).s) < len(b.s)
     with pytest.raises(ValueError):
         a.xy[0, 0] = 1.0  # shared across cycles: nobody may write into it
 
 
 def test_the_route_frame_memo_changes_no_decision():
     inputs = scenes.crowded(30, 5).inputs()
-    first, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)
-    again, _ = core.decide(inputs, DeciderState(), P, scenes.STAMP)  # frame from the memo
+    first, state = core.decide(inputs, DeciderState(), P, scenes.STAMP)
+    again, _ = core.decide(inputs, DeciderState(memo=state.memo), P, scenes.STAMP)  # frame from the memo
     fresh = scenes.crowded(30, 5).inputs()  # a new route object: frame rebuilt
-    rebuilt, _ = core.decide(fresh, DeciderState(), P, scenes.STAMP)
+    rebuilt, _ = core.decide(fresh, DeciderState(memo=state.memo), P, scenes.STAMP)
     assert first == again == rebuilt
 
 
@@ -195,7 +208,7 @@ def test_a_trajectory_that_jumps_far_is_cut_before_the_jump_in_both(far: float):
     r, rs = reference.decide(inputs, DeciderState(), P, scenes.STAMP)
     assert_same(c, r)
     assert cs == rs
-    assert decision.bounded([traj], inputs.ego, P) == [16]
+    assert agent_paths.bounded([traj], inputs.ego, P) == [16]
     assert c.decision.agents[0].verdict in ("collision", "no_conflict")
 
 
@@ -267,14 +280,14 @@ def test_a_repredicted_slow_agent_pulls_away_from_the_floor_speed_up_to_the_limi
     t = np.linspace(0.0, 8.0, 16001)
     v = np.maximum(5.0, np.minimum(v0 + 1.5 * t, max(8.33, v0)))
     s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
-    dist, speed = decision.pull_away(np.array([[v0]]), 5.0, 1.5, 8.33, t[None, :])
+    dist, speed = reprediction.pull_away(np.array([[v0]]), floor=5.0, accel=1.5, limit=8.33, t=t[None, :])
     np.testing.assert_allclose(speed[0], v, atol=1e-12)
     np.testing.assert_allclose(dist[0], s, atol=1e-6)
 
 
 def test_without_acceleration_a_slow_agent_keeps_the_authors_constant_speed():
     t = np.arange(0.0, 8.5, 0.5)
-    dist, speed = decision.pull_away(np.array([[2.0], [6.0]]), 5.0, 0.0, 8.33, t)
+    dist, speed = reprediction.pull_away(np.array([[2.0], [6.0]]), floor=5.0, accel=0.0, limit=8.33, t=t)
     np.testing.assert_allclose(speed, [[5.0] * len(t), [6.0] * len(t)])
     np.testing.assert_allclose(dist, [5.0 * t, 6.0 * t])
 

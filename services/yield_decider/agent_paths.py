@@ -1,0 +1,143 @@
+"""The paths the collision check runs on: every mode of every agent that is not a route
+follower, as timed (n, 5) points in the map frame — the received trajectory bounded to
+what can matter, or, for a slow agent that does not stand for a reason, its re-prediction."""
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from giveway.schemas.v1 import EgoState, StopLines
+from giveway.schemas.v2 import PredictedObject
+from giveway.services.yield_decider.area import Area
+from giveway.services.yield_decider.map_index import MapIndex
+from giveway.services.yield_decider.params import DeciderParams
+from giveway.services.yield_decider.reprediction import repredicted
+from giveway.services.yield_decider.standing import blocked_by_ego, queued_at_own_line, waiting_at_own_line
+
+# (t [s], x [m], y [m], yaw [rad], v [m/s]) as in schemas.v1.common.TimedPoint
+Point = tuple[float, float, float, float, float]
+
+
+# Path is built per mode every cycle: a named tuple, as it constructs several times faster
+# than a frozen dataclass.
+class Path(NamedTuple):
+    """One mode of one agent as timed points in the map frame."""
+
+    agent: int
+    mode: int
+    points: Sequence[Point] | np.ndarray  # (n, 5) array where re-predicted
+    joins_before: (
+        bool  # the mode's lanes allow it to join ego's route before the line (or are unknown)
+    )
+    length: float  # [m] agent length
+    width: float  # [m] agent width
+    speed: float  # [m/s] the mode's speed where it starts
+
+
+def point_list(points: Sequence[Point] | np.ndarray) -> Sequence[Point]:
+    """A path's points as a sequence of 5-tuples, whichever form they came in."""
+    if isinstance(points, np.ndarray):
+        return [tuple(p) for p in points.tolist()]
+    return points
+
+
+def agent_paths(
+    *,
+    area: Area,
+    ego: EgoState,
+    objects: Sequence[PredictedObject],
+    skip: Sequence[bool],
+    index: MapIndex,
+    stop_lines: StopLines,
+    params: DeciderParams,
+) -> list[Path]:
+    """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along
+    the mode's lanes. A mode's points are an (n, 5) array: its trajectory as received (a
+    leading slice of it where ``bounded`` cuts it), or the re-predicted one."""
+    slow = _to_repredict(
+        area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params
+    )
+    again = repredicted(objects, slow, index, params)
+    received = [
+        mode.trajectory for i, obj in enumerate(objects) if not skip[i] and not slow[i] for mode in obj.modes
+    ]
+    keep = iter(bounded(received, ego, params))
+    before = area.lanes_before
+    out = []
+    for i, obj in enumerate(objects):
+        if skip[i]:
+            continue
+        length, width = obj.object.length, obj.object.width
+        for j, mode in enumerate(obj.modes):
+            lanes = mode.lane_ids
+            if slow[i]:
+                points = again[i, tuple(lanes)]
+            else:
+                k = next(keep)
+                points = mode.trajectory if k == len(mode.trajectory) else mode.trajectory[:k]
+                if k == 0:
+                    continue  # nothing of this mode lies within reach: it meets nothing
+            joins = not lanes or not before.isdisjoint(lanes)
+            out.append(Path(i, j, points, joins, length, width, float(points[0][4])))
+    return out
+
+
+def _to_repredict(
+    *,
+    area: Area,
+    ego: EgoState,
+    objects: Sequence[PredictedObject],
+    skip: Sequence[bool],
+    index: MapIndex,
+    stop_lines: StopLines,
+    params: DeciderParams,
+) -> list[bool]:
+    """Which agents not in ``skip`` are re-predicted: the slow ones, less those that stand
+    for a reason (waiting at their own line and not queued, or blocked by ego)."""
+    kinds = set(params.yield_kinds)
+    give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
+    slow = [not skip[i] and abs(obj.object.v) < params.slow_agent_threshold for i, obj in enumerate(objects)]
+    # lanes that ego's line gives way to, where the map says: a car waiting there goes before ego
+    over_ego = None if area.stop_line.right_of_way_lanes is None else set(area.stop_line.right_of_way_lanes)
+    waiting = [
+        slow[i] and waiting_at_own_line(obj, give_way_lanes, over_ego, params) for i, obj in enumerate(objects)
+    ]
+    queued = queued_at_own_line(objects=objects, slow=slow, waiting=waiting, index=index, params=params)
+    slow = [s and (not w or q) for s, w, q in zip(slow, waiting, queued, strict=True)]
+    for i in blocked_by_ego(objects=objects, slow=slow, ego=ego, index=index, params=params):
+        slow[i] = False
+    return slow
+
+
+def bounded(trajectories: Sequence[np.ndarray], ego: EgoState, params: DeciderParams) -> list[int]:
+    """How many leading points of each (n, 5) trajectory the check uses: the path ends before
+    its first point further than ``agent_range`` from ego, before a step faster than
+    ``max_agent_speed`` (or back in time), and where it grows longer than ``max_path_length``.
+    Without this, a valid message with points 1e15 m apart would be densified to one point
+    per ``path_spacing``."""
+    lens = [len(t) for t in trajectories]
+    n = sum(lens)
+    if n == 0:
+        return lens
+    pts = np.concatenate(trajectories)
+    starts = np.cumsum(lens) - lens
+    with np.errstate(all="ignore"):
+        bad = ~(np.hypot(pts[:, 1] - ego.pose.x, pts[:, 2] - ego.pose.y) <= params.agent_range)
+        step = np.hypot(np.diff(pts[:, 1]), np.diff(pts[:, 2]))
+        dt = np.diff(pts[:, 0])
+        fast = ~((dt >= 0.0) & (step <= params.max_agent_speed * dt + 1.0))
+        step = np.where(fast, 0.0, step)
+        first = np.zeros(n, dtype=bool)
+        first[starts[np.array(lens) > 0]] = True
+        fast = np.concatenate(([False], fast)) & ~first
+        step = np.concatenate(([0.0], step))
+        step[first] = 0.0
+        travelled = np.cumsum(step)
+        travelled -= np.repeat(travelled[starts], lens)
+        bad |= fast | ~(travelled <= params.max_path_length)
+    out = []
+    for k0, m in zip(starts.tolist(), lens, strict=True):
+        hits = np.flatnonzero(bad[k0 : k0 + m])
+        out.append(int(hits[0]) if len(hits) else m)
+    return out

@@ -1,0 +1,59 @@
+"""One cycle's inputs, the memory the decision carries between cycles, and which inputs are
+missing or stale (any of them makes the decision fail safe)."""
+
+from dataclasses import dataclass, field
+
+from giveway.schemas.v1 import EgoRoute, EgoState, MapLanes, StopLines
+from giveway.schemas.v2 import PredictedObjects
+from giveway.services.yield_decider.memo import DeciderMemo
+from giveway.services.yield_decider.params import DeciderParams
+
+
+@dataclass(frozen=True)
+class DeciderInputs:
+    """One cycle's inputs; ``None`` means that input has not arrived (the decision fails safe)."""
+
+    predictions: PredictedObjects
+    ego: EgoState | None = None
+    route: EgoRoute | None = None
+    stop_lines: StopLines | None = None
+    lanes: MapLanes | None = None
+
+
+@dataclass(frozen=True)
+class DeciderState:
+    """What the decision remembers between cycles (hold-clear hysteresis, pass-judge latch),
+    and the memo of the latched inputs' derived forms: carried from state to state, left out
+    of comparisons (it changes no result). A fresh state starts a fresh memo."""
+
+    stop_line: str | None = None
+    last_kind: str | None = None
+    last_collision: float | None = None  # pipeline time of the last cycle with a collision
+    yield_to: tuple[int, ...] = ()
+    committed: bool = False
+    memo: DeciderMemo = field(default_factory=DeciderMemo, compare=False, repr=False)
+
+
+REQUIRED = ("ego/state", "ego/route", "map/stop_lines", "map/lanes")
+
+
+def missing_inputs(
+    inputs: DeciderInputs, params: DeciderParams, now: float
+) -> tuple[list[str], str | None]:
+    """Inputs that are absent or stale, and the reason for the fail-safe decision."""
+    present = {
+        "ego/state": inputs.ego is not None,
+        "ego/route": inputs.route is not None,
+        "map/stop_lines": inputs.stop_lines is not None,
+        "map/lanes": inputs.lanes is not None,
+    }
+    missing = [name for name in REQUIRED if not present[name]]
+    if missing:
+        return missing, "missing " + ", ".join(missing)
+    assert inputs.ego is not None
+    age = now - inputs.ego.stamp
+    if abs(age) > params.max_ego_age:
+        return [
+            "ego/state"
+        ], f"ego state is {age:.3f} s from the prediction stamp (limit {params.max_ego_age} s)"
+    return [], None

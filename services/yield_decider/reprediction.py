@@ -1,0 +1,85 @@
+"""The slow-agent re-prediction (the authors' rule, paper 4.2.2): agents slower than
+``slow_agent_threshold`` are given new paths along their modes' lanes, at least at
+``slow_agent_speed`` and pulling away up to the first lane's limit."""
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from giveway.schemas.v1 import TrackedObject
+from giveway.schemas.v2 import PredictedObject
+from giveway.services.yield_decider.map_index import MapIndex
+from giveway.services.yield_decider.params import DeciderParams
+
+
+def repredicted(
+    objects: Sequence[PredictedObject], slow: Sequence[bool], index: MapIndex, params: DeciderParams
+) -> dict[tuple[int, tuple[str, ...]], np.ndarray]:
+    """The re-predicted (n, 5) points of every mode of every ``slow`` agent, by agent and the
+    mode's lane sequence; all agents whose modes follow the same lanes are done at once."""
+    slow_modes: dict[tuple[str, ...], list[int]] = {}  # lane sequence -> agents
+    for i, obj in enumerate(objects):
+        if slow[i]:
+            for mode in obj.modes:
+                agents = slow_modes.setdefault(tuple(mode.lane_ids), [])
+                if not agents or agents[-1] != i:  # two modes of one agent along the same lanes
+                    agents.append(i)
+    again: dict[tuple[int, tuple[str, ...]], np.ndarray] = {}
+    for key, agents in slow_modes.items():
+        pts = _along_lanes([objects[i].object for i in agents], key, index, params)
+        again.update(((i, key), p) for i, p in zip(agents, pts, strict=True))
+    return again
+
+
+def _along_lanes(
+    objs: Sequence[TrackedObject], lane_ids: tuple[str, ...], index: MapIndex, params: DeciderParams
+) -> list[np.ndarray]:
+    """The authors' rule for slow agents: drive the mode's lanes at least at a fixed speed,
+    so a car standing in the roundabout still reaches ego's conflict zone in the check; and,
+    beyond it, pulling away at ``slow_agent_acceleration`` up to the first lane's limit: a car
+    entering a ring at 4 m/s reaches 7.4 m/s within seconds, and taken to stay at 5 m/s it
+    lets ego merge 11 m ahead of it, where it must brake hard.
+    All agents whose mode follows the same lanes are re-predicted at once."""
+    first = next((index.lanes[lane] for lane in lane_ids if lane in index.lanes), None)
+    limit = first.speed_limit if first is not None else math.inf
+    n = int(math.floor(params.reprediction_horizon / params.reprediction_step + 1e-9)) + 1
+    times = np.arange(n) * params.reprediction_step
+    v0 = np.abs([o.v for o in objs])[:, None]
+    # no known limit: no acceleration either (the authors' constant speed)
+    accel = params.slow_agent_acceleration if math.isfinite(limit) else 0.0
+    dist, speed = pull_away(v0, floor=min(params.slow_agent_speed, limit), accel=accel, limit=limit, t=times)
+    polyline = index.polyline(lane_ids)
+    if polyline is not None:
+        x0, y0 = np.array([o.x for o in objs]), np.array([o.y for o in objs])
+        x, y, yaw = polyline.along(polyline.arc_length(x0, y0)[:, None] + dist)
+    else:
+        heading = np.array([o.yaw for o in objs])[:, None]
+        x = np.array([o.x for o in objs])[:, None] + dist * np.cos(heading)
+        y = np.array([o.y for o in objs])[:, None] + dist * np.sin(heading)
+        yaw = np.broadcast_to(heading, x.shape)
+    out = np.empty(x.shape + (5,))
+    out[..., 0] = times
+    out[..., 1] = x
+    out[..., 2] = y
+    out[..., 3] = yaw
+    out[..., 4] = speed
+    return list(out)
+
+
+def pull_away(
+    v0: np.ndarray, *, floor: float, accel: float, limit: float, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance [m] and speed [m/s] at times ``t`` of agents at ``v0`` that go at least at
+    ``floor`` and otherwise accelerate at ``accel`` up to ``limit`` (or their own speed, if
+    faster): v(t) = max(floor, min(v0 + accel t, max(limit, v0)))."""
+    start = np.maximum(v0, floor)
+    cap = np.maximum(limit, start)
+    if accel <= 0.0:
+        return start * t, np.broadcast_to(start, np.broadcast(start, t).shape).copy()
+    t_floor = np.maximum(floor - v0, 0.0) / accel  # until the ramp from v0 passes the floor
+    t_ramp = (cap - start) / accel  # then from ``start`` up to the cap
+    held = np.minimum(t, t_floor)
+    r = np.minimum(np.maximum(t - t_floor, 0.0), t_ramp)
+    dist = start * held + start * r + 0.5 * accel * r * r + cap * np.maximum(t - t_floor - t_ramp, 0.0)
+    return dist, start + accel * r
