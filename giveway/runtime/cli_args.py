@@ -15,9 +15,11 @@ def add_runtime_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_params_arguments(parser: argparse.ArgumentParser, default_path: str) -> None:
-    parser.add_argument("--params", default=default_path, help=f"parameter YAML (default: {default_path})")
+    """``--params FILE`` merged over the defaults in ``default_path``, then ``--set`` overrides."""
+    parser.add_argument("--params", default=None, metavar="FILE",
+                        help=f"parameter YAML merged over the defaults ({default_path})")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override one parameter (repeatable)")
+                        help="override one parameter (repeatable; vehicle.KEY for ego's capabilities)")
 
 
 def runtime_from_args(args: argparse.Namespace) -> RuntimeConfig:

@@ -19,12 +19,12 @@ from pydantic import BaseModel, ConfigDict, Field
 class RuntimeConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    vehicle: str = Field(default="ego", description="vehicle id, the second key-expression chunk")
-    mode: Literal["peer", "client", "router"] = "peer"
-    listen: list[str] = Field(default_factory=list, description="e.g. tcp/127.0.0.1:7447")
-    connect: list[str] = Field(default_factory=list)
-    multicast_scouting: bool = False
-    zenoh_file: Path | None = Field(default=None, description="Zenoh config file merged under these settings")
+    vehicle: str = Field(default="ego", description="[-] vehicle id, the second key-expression chunk")
+    mode: Literal["peer", "client", "router"] = Field(default="peer", description="[-] Zenoh session mode")
+    listen: list[str] = Field(default_factory=list, description="[-] endpoints to listen on, e.g. tcp/127.0.0.1:7447")
+    connect: list[str] = Field(default_factory=list, description="[-] endpoints to connect to")
+    multicast_scouting: bool = Field(default=False, description="[-] Zenoh multicast scouting on/off")
+    zenoh_file: Path | None = Field(default=None, description="[-] Zenoh config file merged under these settings")
     diagnostics_period: float = Field(default=1.0, gt=0.0, description="[s] between Diagnostics samples")
 
     @classmethod

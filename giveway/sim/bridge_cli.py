@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--keep-sumo-output", metavar="DIR", help="keep SUMO's ssm/collision/tripinfo XML here"
     )
     parser.add_argument("--quiet", action="store_true", help="do not print state changes")
-    add_params_arguments(parser, str(sim_params.DEFAULT_PATH))
+    add_params_arguments(parser, str(sim_params.DEFAULT_PARAMS))
     add_runtime_arguments(parser)
 
 

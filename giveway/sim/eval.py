@@ -57,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write every YieldDecision of the giveway policy here, one JSON line each, "
         "with its scenario and episode seed",
     )
-    add_params_arguments(parser, str(sim_params.DEFAULT_PATH))
+    add_params_arguments(parser, str(sim_params.DEFAULT_PARAMS))
 
 
 def episode_list(args: argparse.Namespace, workdir: Path) -> list:

@@ -1,125 +1,115 @@
 """Parameters of the closed loop: bridge, referee, baselines, noise (defaults in sim.yaml)."""
 
 from pathlib import Path
-from typing import Annotated
+from typing import ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from giveway.runtime.params import load_params
+from giveway.runtime.params import YamlParams, load_params, vehicle_field
+from giveway.runtime.vehicle import VehicleParams
 
-DEFAULT_PATH = Path(__file__).with_name("sim.yaml")
-
-
-class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+DEFAULT_PARAMS = Path(__file__).with_name("sim.yaml")
 
 
-class BridgeParams(_Frozen):
-    step_length: float = Field(0.1, gt=0.0, le=1.0, description="[s] SUMO step")
+class _SimSection(YamlParams):
+    defaults_file: ClassVar[Path] = DEFAULT_PARAMS
+    vehicle_model: ClassVar[type[YamlParams] | None] = VehicleParams
+
+
+class BridgeParams(_SimSection):
+    defaults_at: ClassVar[tuple[str, ...]] = ("bridge",)
+
+    step_length: float = Field(gt=0.0, le=1.0, description="[s] SUMO step")
     lockstep_timeout: float = Field(
-        3.0,
         gt=0.0,
         description="[s] wall time to wait for the FSM's answer to a step before counting it stale",
     )
     startup_timeout: float = Field(
-        60.0, gt=0.0, description="[s] wall time for the pipeline to answer its first step"
+        gt=0.0, description="[s] wall time for the pipeline to answer its first step"
     )
-    stale_brake_decel: float = Field(
-        4.0, gt=0.0, description="[m/s²] ego's braking while the pipeline is silent"
-    )
-    stop_decel: float = Field(
-        2.5, gt=0.0, description="[m/s²] used to turn a stop distance into a speed cap"
+    stale_brake_decel: float = Field(gt=0.0, description="[m/s²] ego's braking while the pipeline is silent")
+    stop_decel: float = vehicle_field(
+        "comfort_decel", gt=0.0, description="[m/s²] used to turn a stop distance into a speed cap"
     )
     speed_mode: int = Field(
-        39,
         ge=0,
         le=63,
-        description="SUMO speed mode of a bridge-driven ego: safe speed, accel/decel limits,"
+        description="[-] SUMO speed mode of a bridge-driven ego: safe speed, accel/decel limits,"
         " no right of way",
     )
     max_episode_s: float = Field(
-        180.0, gt=0.0, description="[s] simulated time after ego's departure before giving up"
+        gt=0.0, description="[s] simulated time after ego's departure before giving up"
     )
-    fov_range: float = Field(
-        150.0, gt=0.0, description="[m] objects farther from ego are not reported"
-    )
+    fov_range: float = Field(gt=0.0, description="[m] objects farther from ego are not reported")
     stamp_gap: float = Field(
-        1000.0,
         ge=0.0,
         description="[s] pipeline-time gap between episodes on one bus (old tracks expire)",
     )
 
 
-class RefereeParams(_Frozen):
-    ttc_threshold: float = Field(1.5, gt=0.0, description="[s] SSM minTTC below this is a conflict")
-    drac_threshold: float = Field(
-        4.5, gt=0.0, description="[m/s²] SSM maxDRAC above this is a conflict"
-    )
-    pet_threshold: float = Field(1.0, gt=0.0, description="[s] SSM PET below this is a conflict")
+class RefereeParams(_SimSection):
+    defaults_at: ClassVar[tuple[str, ...]] = ("referee",)
+
+    ttc_threshold: float = Field(gt=0.0, description="[s] SSM minTTC below this is a conflict")
+    drac_threshold: float = Field(gt=0.0, description="[m/s²] SSM maxDRAC above this is a conflict")
+    pet_threshold: float = Field(gt=0.0, description="[s] SSM PET below this is a conflict")
     disturb_decel: float = Field(
-        3.0, gt=0.0, description="[m/s²] braking of a priority vehicle that counts as disturbed"
+        gt=0.0, description="[m/s²] braking of a priority vehicle that counts as disturbed"
     )
     disturb_range: float = Field(
-        60.0, gt=0.0, description="[m] priority vehicles this close to the junction are watched"
+        gt=0.0, description="[m] priority vehicles this close to the junction are watched"
     )
     disturb_headway: float = Field(
-        2.0,
         gt=0.0,
         description="[s] a vehicle following ego brakes because of ego only within this time gap",
     )
     area_exit_distance: float = Field(
-        20.0, ge=0.0, description="[m] past the junction exit ego still occupies the area"
+        ge=0.0, description="[m] past the junction exit ego still occupies the area"
     )
-    deadlock_s: float = Field(
-        120.0, gt=0.0, description="[s] ego not arrived this long after departure = deadlock"
-    )
-    stopped_speed: float = Field(0.1, gt=0.0, description="[m/s] below this ego counts as stopped")
-    stop_zone: float = Field(
-        15.0, gt=0.0, description="[m] before a yield stop line where a stop is judged"
-    )
-    critical_gap: float = Field(
-        5.0, gt=0.0, description="[s] a priority vehicle closer in time justifies a stop"
-    )
+    deadlock_s: float = Field(gt=0.0, description="[s] ego not arrived this long after departure = deadlock")
+    stopped_speed: float = Field(gt=0.0, description="[m/s] below this ego counts as stopped")
+    stop_zone: float = Field(gt=0.0, description="[m] before a yield stop line where a stop is judged")
+    critical_gap: float = Field(gt=0.0, description="[s] a priority vehicle closer in time justifies a stop")
 
 
-class BaselineParams(_Frozen):
+class BaselineParams(_SimSection):
+    defaults_at: ClassVar[tuple[str, ...]] = ("baselines",)
+
     always_stop_wait: float = Field(
-        2.0, ge=0.0, description="[s] always-stop waits this long at the line, then goes"
+        ge=0.0, description="[s] always-stop waits this long at the line, then goes"
     )
-    comfort_decel: float = Field(
-        2.5, gt=0.0, description="[m/s²] baselines brake this hard for a stop line"
+    comfort_decel: float = vehicle_field(
+        "comfort_decel", gt=0.0, description="[m/s²] baselines brake this hard for a stop line"
     )
 
 
-class NoiseProfile(_Frozen):
-    position_sigma: float = Field(0.0, ge=0.0, description="[m] Gaussian noise on x and y")
-    heading_sigma: float = Field(0.0, ge=0.0, description="[rad] Gaussian noise on yaw")
-    speed_sigma: float = Field(0.0, ge=0.0, description="[m/s] Gaussian noise on speed")
+class NoiseProfile(_SimSection):
+    """A perception noise profile; what it leaves out is the profile ``none``'s."""
+
+    defaults_at: ClassVar[tuple[str, ...]] = ("noise", "none")
+
+    position_sigma: float = Field(ge=0.0, description="[m] Gaussian noise on x and y")
+    heading_sigma: float = Field(ge=0.0, description="[rad] Gaussian noise on yaw")
+    speed_sigma: float = Field(ge=0.0, description="[m/s] Gaussian noise on speed")
     miss_probability: float = Field(
-        0.0, ge=0.0, le=1.0, description="chance an object is dropped from one ObjectList"
+        ge=0.0, le=1.0, description="[-] chance an object is dropped from one ObjectList"
     )
     signal_miss_probability: float = Field(
-        0.0,
         ge=0.0,
         le=1.0,
-        description="chance an object's turn signal is not read in one ObjectList (sent as unknown)",
+        description="[-] chance an object's turn signal is not read in one ObjectList (sent as unknown)",
     )
-    range: float | None = Field(
-        None, gt=0.0, description="[m] field of view; None: bridge.fov_range"
-    )
-    latency: float = Field(
-        0.0, ge=0.0, description="[s] objects are published this much after they were seen"
-    )
+    range: float | None = Field(gt=0.0, description="[m] field of view; null: bridge.fov_range")
+    latency: float = Field(ge=0.0, description="[s] objects are published this much after they were seen")
 
 
-class SimParams(_Frozen):
-    bridge: BridgeParams = BridgeParams()
-    referee: RefereeParams = RefereeParams()
-    baselines: BaselineParams = BaselineParams()
-    noise: Annotated[
-        dict[str, NoiseProfile], Field(description="named perception noise profiles")
-    ] = {"none": NoiseProfile()}
+class SimParams(_SimSection):
+    bridge: BridgeParams = Field(description="[-] how the bridge drives SUMO and ego")
+    referee: RefereeParams = Field(description="[-] what the referee judges")
+    baselines: BaselineParams = Field(description="[-] the policies without a pipeline")
+    noise: dict[str, NoiseProfile] = Field(description="[-] named perception noise profiles")
 
 
-def load(path: str | Path = DEFAULT_PATH, overrides: list[str] | None = None) -> SimParams:
+def load(path: str | Path | None = None, overrides: list[str] | None = None) -> SimParams:
+    """sim.yaml, the user's file ``path`` merged over it, then ``overrides``."""
     return load_params(SimParams, path, overrides)

@@ -1,11 +1,12 @@
-# Closed-loop simulation parameters (model: giveway/sim/params.py).
+# Closed-loop simulation defaults (model: giveway/sim/params.py; README.md says why each value).
+# --params FILE is merged over them, --set section.key=value overrides one.
 bridge:
   step_length: 0.1          # [s] the pipeline's 10 Hz
   lockstep_timeout: 3.0     # [s] wall time per step; far above the pipeline's latency even on a loaded 2-core VM
   startup_timeout: 60.0     # [s] map loading and process start-up on a busy 2-core machine
   stale_brake_decel: 4.0    # [m/s²] firm but below SUMO's emergency decel: fail safe without an emergency
-  stop_decel: 2.5           # [m/s²] comfortable braking (same as the baselines')
-  speed_mode: 39            # safe speed + accel + decel limits (1+2+4), right of way off (bit 3 clear, bit 5 set)
+  # stop_decel: ego's comfortable braking, vehicle.comfort_decel (giveway/runtime/vehicle.yaml)
+  speed_mode: 39            # [-] safe speed + accel + decel limits (1+2+4), right of way off (bit 3 clear, bit 5 set)
   max_episode_s: 180.0      # [s] above referee.deadlock_s so a deadlock is judged, not cut short
   fov_range: 150.0          # [m] a typical lidar/radar range
   stamp_gap: 1000.0         # [s] far above any track or staleness timeout
@@ -23,9 +24,17 @@ referee:
   critical_gap: 5.0         # [s] typical critical gap for a minor-road manoeuvre (HCM: 4-7 s)
 baselines:
   always_stop_wait: 2.0     # [s] OpenPlanner's stop-line wait
-  comfort_decel: 2.5        # [m/s²]
+  # comfort_decel: ego's comfortable braking, vehicle.comfort_decel (giveway/runtime/vehicle.yaml)
 noise:
-  none: {}
+  # A profile lists what differs from `none`; the rest is none's.
+  none:
+    position_sigma: 0.0     # [m]
+    heading_sigma: 0.0      # [rad]
+    speed_sigma: 0.0        # [m/s]
+    miss_probability: 0.0   # [-]
+    signal_miss_probability: 0.0   # [-]
+    range: null             # [m] null: bridge.fov_range
+    latency: 0.0            # [s]
   mild:
     position_sigma: 0.3
     heading_sigma: 0.03

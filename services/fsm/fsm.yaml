@@ -1,14 +1,11 @@
 # Behaviour state machine defaults. Units in brackets; services/fsm/README.md says why each value.
-cruise_speed: 8.33          # [m/s] 30 km/h
-max_accel: 1.0              # [m/s²]
-max_decel: 2.5              # [m/s²]
+# Ego's capabilities (cruise_speed, max_accel, max_decel, max_jerk, max_emergency_decel)
+# come from giveway/runtime/vehicle.yaml; --set vehicle.KEY=VALUE or --set NAME=VALUE overrides them.
 brake_start_decel: 1.0      # [m/s²]
-max_jerk: 1.5               # [m/s³]
-max_emergency_decel: 6.0    # [m/s²]
 speed_resync: 1.5           # [m/s]
 stop_margin: 1.0            # [m]
 overshoot_tolerance: 0.5    # [m]
-stop_check_distance: 2.0  # [m]
+stop_check_distance: 2.0    # [m]
 stopped_speed: 0.2          # [m/s]
 clear_hold: 0.5             # [s]
 min_stop_dwell: 0.5         # [s]

@@ -6,7 +6,7 @@ import sys
 
 from giveway.runtime.cli_args import add_params_arguments, add_runtime_arguments, runtime_from_args
 from giveway.runtime.params import ParamsError, load_params
-from giveway.services.map.params import DEFAULTS, MapParams
+from giveway.services.map.params import DEFAULT_PARAMS, MapParams
 
 EXIT_BAD_INPUT = 2
 
@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _map_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("map_file", metavar="MAP_FILE", help="Lanelet2 .osm, SUMO .net.xml or native .yaml map")
     p.add_argument("--origin", metavar="LAT,LON", help="Lanelet2 projector origin [deg] (default: from the file)")
-    add_params_arguments(p, str(DEFAULTS))
+    add_params_arguments(p, str(DEFAULT_PARAMS))
 
 
 def run(args: argparse.Namespace) -> int:

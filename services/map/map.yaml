@@ -1,5 +1,6 @@
-# Map service parameters. Copy this file and pass it with --params, or override
-# single entries with --set key=value (e.g. --set routing.lane_changes=false).
+# Map service defaults (model: params.py; README.md says why each value). Pass a file with
+# the entries you change with --params (merged over these), or override single entries
+# with --set key=value (e.g. --set routing.lane_changes=false).
 
 # [m] spacing of the lane waypoints resampled from each centerline. The decider
 # measures distances along these points (paper section 4.1), 1 m keeps that error
@@ -14,15 +15,11 @@ default_speed_limit: 13.89
 lanelet2_origin: null
 # [m] a Lanelet2 node farther than this from the origin means the origin is wrong.
 max_origin_distance: 50000.0
-# [s] the latched map is put again this often. Zenoh's late-joiner cache misses a
-# subscriber now and then when it joins right as the map service starts (measured:
-# about 1 in 4 on loopback); a repeat reaches it within this time. Same content and
-# content_hash each time, so subscribers rebuild only when the hash changes.
 routing:
-  # Routes may change lanes to a neighbour (lanelet2's RoutingGraph does too).
+  # [-] routes may change lanes to a neighbour (lanelet2's RoutingGraph does too).
   lane_changes: true
   # [m] cost of one lane change, lanelet2's RoutingCostDistance default.
   lane_change_cost: 10.0
   # [m] and [rad]: limits of the nearest-lane match of a pose (route from poses).
   nearest_lane_max_distance: 3.0
-  nearest_lane_max_heading_difference: 0.785
+  nearest_lane_max_heading_difference: 0.785   # [rad] 45°

@@ -133,8 +133,13 @@ class LaneMatch:
 
 
 def nearest_lane(model: MapModel, x: float, y: float, yaw: float,
-                 max_distance: float = 3.0, max_heading_difference: float = 0.785) -> LaneMatch | None:
-    """The closest lane within ``max_distance`` whose direction is within ``max_heading_difference``."""
+                 max_distance: float | None = None, max_heading_difference: float | None = None) -> LaneMatch | None:
+    """The closest lane within ``max_distance`` whose direction is within ``max_heading_difference``
+    (each by default the map parameters' ``routing.nearest_lane_max_*``)."""
+    if max_distance is None:
+        max_distance = DEFAULT_ROUTING.nearest_lane_max_distance
+    if max_heading_difference is None:
+        max_heading_difference = DEFAULT_ROUTING.nearest_lane_max_heading_difference
     best: LaneMatch | None = None
     p = np.array([[x, y]])
     for lane in model.lanes.values():

@@ -92,10 +92,10 @@ class LaneGraph:
         lanes: MapLanes,
         stop_lines: StopLines | None = None,
         *,
-        cell: float = 10.0,
-        max_lat_accel: float = 2.5,
-        forward_heading: float = 0.35,
-        branch_heading_distance: float = 15.0,
+        cell: float,
+        max_lat_accel: float,
+        forward_heading: float,
+        branch_heading_distance: float,
     ) -> None:
         self.map_id = lanes.map_id
         self.content_hash = lanes.content_hash

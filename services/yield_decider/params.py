@@ -1,17 +1,21 @@
-"""Parameters of the yield decider; defaults live in yield_decider.yaml next to this file."""
+"""Parameters of the yield decider; defaults in yield_decider.yaml and the vehicle's YAML."""
 
 import math
 from pathlib import Path
+from typing import ClassVar
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from giveway.runtime.params import YamlParams, vehicle_field
+from giveway.runtime.vehicle import VehicleParams
 from giveway.schemas.v1 import StopLineKind
 
 DEFAULT_PARAMS = Path(__file__).with_name("yield_decider.yaml")
 
 
-class DeciderParams(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+class DeciderParams(YamlParams):
+    defaults_file: ClassVar[Path] = DEFAULT_PARAMS
+    vehicle_model: ClassVar[type[YamlParams] | None] = VehicleParams
 
     # -- yield area (paper 4.1) ---------------------------------------------------
     planning_horizon: float = Field(
@@ -20,21 +24,26 @@ class DeciderParams(BaseModel):
         description="[m] along ego's route, a yield stop line further than this is ignored",
     )
     yield_kinds: list[StopLineKind] = Field(
-        min_length=1, description="stop-line kinds where ego gives way (traffic lights never)"
+        min_length=1,
+        description="[-] stop-line kinds that make a give-way area (traffic lights never)",
     )
     conflict_zone_length: float = Field(
         gt=0.0,
         le=500.0,
         description=(
-            "[m] route stretch after the stop line that is checked for conflicts; the area stays"
-            " active until ego is past it (at least the junction lanes)"
+            "[m] route stretch after the stop line that is checked for conflicts; the area ends"
+            " once ego is past it (or past the junction lanes, if longer)"
         ),
     )
     rear_distance: float = Field(
-        ge=0.0, le=500.0, description="[m] route behind ego searched for behavioural intersects"
+        ge=0.0,
+        le=500.0,
+        description="[m] route behind ego searched for behavioural intersects",
     )
     route_spacing: float = Field(
-        gt=0.0, le=10.0, description="[m] ego's route is resampled to this waypoint spacing"
+        gt=0.0,
+        le=10.0,
+        description="[m] ego's route is resampled to this waypoint spacing",
     )
     path_spacing: float = Field(
         gt=0.0,
@@ -45,8 +54,8 @@ class DeciderParams(BaseModel):
         gt=0.0,
         le=5000.0,
         description=(
-            "[m] trajectory points further than this from ego end the path there"
-            " (agents further away are not checked)"
+            "[m] trajectory points further than this from ego end the path there (agents further"
+            " away are not checked)"
         ),
     )
     max_path_length: float = Field(
@@ -58,8 +67,8 @@ class DeciderParams(BaseModel):
         gt=0.0,
         le=200.0,
         description=(
-            "[m/s] a trajectory step faster than this (plus 1 m) is physically impossible:"
-            " the path ends before it"
+            "[m/s] a trajectory step faster than this (plus 1 m), or back in time, is physically"
+            " impossible: the path ends before it"
         ),
     )
     max_route_offset: float = Field(
@@ -69,7 +78,9 @@ class DeciderParams(BaseModel):
     )
     # -- filter 1: route followers (paper 4.2.1) ----------------------------------
     lane_assignment_threshold: float = Field(
-        gt=0.0, le=20.0, description="[m] |b| of eq. (1) below this (and small Δθ): route follower"
+        gt=0.0,
+        le=20.0,
+        description="[m] |b| of eq. (1) below this (and small Δθ): route follower",
     )
     max_yaw_deviation: float = Field(
         gt=0.0,
@@ -77,7 +88,10 @@ class DeciderParams(BaseModel):
         description="[deg] |Δθ| of eq. (2) below this (and small |b|): route follower",
     )
     follower_lane_check: bool = Field(
-        description="an agent whose associated lanes are all off ego's route is never a route follower"
+        description=(
+            "[-] a route follower must share a lane with the route: an agent whose associated"
+            " lanes are all off ego's route is never one"
+        ),
     )
     # -- filter 2: behavioural intersects (paper 4.2.2) ---------------------------
     intersect_distance: float = Field(
@@ -95,63 +109,72 @@ class DeciderParams(BaseModel):
         gt=0.0,
         le=30.0,
         description=(
-            "[s] t_thresh: an agent crossing ego's path that gets into the safety box less than"
-            " this after ego is a collision"
+            "[s] t_thresh of eq. 5: an agent crossing ego's path that gets into the safety box"
+            " less than this after ego is a collision"
         ),
     )
     lead_time_threshold: float = Field(
         gt=0.0,
         le=30.0,
         description=(
-            "[s] an agent crossing ego's path that is in the safety box more than this BEFORE"
-            " ego gets there has left it when ego arrives: no collision (time_threshold"
-            " applies when it comes after)"
+            "[s] an agent crossing ego's path that is in the safety box more than this before ego"
+            " gets there has left it when ego arrives: no collision (time_threshold applies when"
+            " it comes after)"
         ),
     )
     follow_time_threshold: float = Field(
         gt=0.0,
         le=30.0,
         description=(
-            "[s] for a pair where the agent drives ego's way (heading within follow_heading):"
-            " a time gap below this, before or after ego, is a collision"
+            "[s] for a pair where the agent drives ego's way (heading within follow_heading;"
+            " merging behind or ahead of it): a time gap below this, before or after ego, is a"
+            " collision"
         ),
     )
     follower_deceleration: float = Field(
         gt=0.0,
         le=10.0,
         description=(
-            "[m/s²] braking a vehicle coming up behind ego may need to match ego's speed: the"
-            " following window after ego grows by (v_agent - v_ego)² / (2 · this · v_agent)"
+            "[m/s²] a vehicle coming up behind ego faster than ego will be where it joins must"
+            " shed the difference: the following window after ego grows by (v_agent − v_ego)² / (2"
+            " · this · v_agent), the gap that braking takes"
         ),
     )
     follow_heading: float = Field(
         ge=0.0,
         le=90.0,
-        description="[deg] an agent heading within this of the route's heading drives ego's way",
+        description="[deg] an agent whose heading is within this of the route waypoint's drives ego's way",
     )
     lateral_safety: float = Field(
-        ge=0.0, le=5.0, description="[m] lat_safety: box width w + 2·lat_safety"
+        ge=0.0,
+        le=5.0,
+        description="[m] lat_safety: the safety box is ego's width w + 2·lat_safety wide",
     )
     longitudinal_safety: float = Field(
-        ge=0.0, le=20.0, description="[m] long_safety: box length l + 2·long_safety"
+        ge=0.0,
+        le=20.0,
+        description="[m] long_safety: the safety box is ego's length l + 2·long_safety long",
     )
-    ego_acceleration: float = Field(
+    ego_acceleration: float = vehicle_field(
+        "max_accel",
         gt=0.0,
         le=10.0,
-        description="[m/s²] ego's time costs: it pulls away at this acceleration (the FSM's max_accel)",
+        description="[m/s²] ego's time costs: it pulls away at this acceleration",
     )
     ego_start_delay: float = Field(
         ge=0.0,
         le=5.0,
         description=(
-            "[s] ego's time costs while it yields start this much later: a Clear leaves the FSM's"
-            " YieldStop/YieldWait only after its clear_hold, plus a cycle to reach the vehicle"
+            "[s] while ego yields (and for what is left of it after the first Clear), its time"
+            " costs start this much later: a Clear leaves the FSM's YieldStop/YieldWait only after"
+            " its clear_hold, plus a cycle to reach the vehicle"
         ),
     )
-    ego_max_speed: float = Field(
+    ego_max_speed: float = vehicle_field(
+        "max_speed",
         gt=0.0,
         le=70.0,
-        description="[m/s] ego's time costs: its speed never exceeds this nor a lane's limit",
+        description="[m/s] ego's time costs: its speed never exceeds this nor a route lane's limit",
     )
     slow_agent_threshold: float = Field(
         ge=0.0,
@@ -166,20 +189,28 @@ class DeciderParams(BaseModel):
     slow_agent_acceleration: float = Field(
         ge=0.0,
         le=10.0,
-        description="[m/s²] a re-predicted slow agent pulls away at this up to its lane's speed "
-        "limit, never slower than slow_agent_speed (0: the authors' constant slow_agent_speed)",
+        description=(
+            "[m/s²] a re-predicted slow agent pulls away at this up to its first lane's speed"
+            " limit, never slower than slow_agent_speed (0: the authors' constant"
+            " slow_agent_speed)"
+        ),
     )
     slow_agent_stop_line_distance: float = Field(
         ge=0.0,
         le=100.0,
-        description="[m] a slow agent this close to a give-way line of its own lane keeps its own prediction (0: off)",
+        description=(
+            "[m] slow agents this close to a give-way line of their own lane keep their own"
+            " prediction, unless a slow agent past its line stands in their corridor within"
+            " blocked_distance, or ego's line gives way to that lane (its right_of_way_lanes,"
+            " where the map states them) (0: off)"
+        ),
     )
     blocked_distance: float = Field(
         ge=0.0,
         le=100.0,
         description=(
-            "[m] a slow agent with ego (or an agent standing for ego) less than this ahead"
-            " in its corridor keeps its own prediction (0: off)"
+            "[m] a slow agent with ego (or an agent standing for ego) less than this ahead in its"
+            " corridor keeps its own prediction (0: off)"
         ),
     )
     blocked_lateral_margin: float = Field(
@@ -190,35 +221,48 @@ class DeciderParams(BaseModel):
     stop_mode_speed: float = Field(
         ge=0.0,
         le=30.0,
-        description="[m/s] an agent faster than this may yet not stop at its line: its stop "
-        "modes' probability counts for its other modes against min_mode_probability",
+        description=(
+            "[m/s] an agent faster than this may yet not stop at its line: its stop modes'"
+            " probability counts for each of its other modes against min_mode_probability (0: a"
+            " stop mode is always believed)"
+        ),
     )
     min_mode_probability: float = Field(
         ge=0.0,
         le=1.0,
         description=(
-            "probability below which a colliding mode is reported (no_conflict) but not"
-            " yielded to (0: every mode counts)"
+            "[-] a colliding mode less likely than this is reported (no_conflict) but not yielded"
+            " to (0: every mode counts)"
         ),
     )
     reprediction_horizon: float = Field(
-        gt=0.0, le=30.0, description="[s] length of a slow agent's re-predicted path"
+        gt=0.0,
+        le=30.0,
+        description="[s] length of a slow agent's re-predicted path",
     )
     reprediction_step: float = Field(
-        gt=0.0, le=5.0, description="[s] time step of a slow agent's re-predicted path"
+        gt=0.0,
+        le=5.0,
+        description="[s] time step of a slow agent's re-predicted path",
     )
     # -- beyond the paper ---------------------------------------------------------
-    hold_enabled: bool = Field(description="hold-clear hysteresis on/off")
+    hold_enabled: bool = Field(description="[-] hold-clear hysteresis on/off")
     clear_hold_time: float = Field(
-        ge=0.0, le=30.0, description="[s] keep yielding until the check was clear this long"
+        ge=0.0,
+        le=30.0,
+        description="[s] keep yielding until the check was clear this long",
     )
-    pass_judge_enabled: bool = Field(description="pass-judge line on/off")
-    comfort_deceleration: float = Field(
-        gt=0.0, le=10.0, description="[m/s²] a in the pass-judge distance v²/(2a) + v·t_delay"
+    pass_judge_enabled: bool = Field(description="[-] pass-judge line on/off")
+    comfort_deceleration: float = vehicle_field(
+        "comfort_decel",
+        gt=0.0,
+        le=10.0,
+        description=(
+            "[m/s²] a in the pass-judge distance v²/(2a) + v·t_delay; ego's braking before a"
+            " lower limit in its time costs"
+        ),
     )
-    pass_judge_delay: float = Field(
-        ge=0.0, le=5.0, description="[s] t_delay in the pass-judge distance"
-    )
+    pass_judge_delay: float = Field(ge=0.0, le=5.0, description="[s] t_delay in the pass-judge distance")
     emergency_ttc: float = Field(
         ge=0.0,
         le=10.0,
@@ -228,20 +272,21 @@ class DeciderParams(BaseModel):
         ge=0.0,
         le=10.0,
         description=(
-            "[m/s] a committed ego slower than this with its front before the line decides"
-            " as if not committed (it can wait there)"
+            "[m/s] a committed ego slower than this with its front before the line decides as if"
+            " not committed (it can wait there)"
         ),
     )
-    emergency_deceleration: float = Field(
+    emergency_deceleration: float = vehicle_field(
+        "emergency_decel",
         gt=0.0,
         le=15.0,
         description=(
-            "[m/s²] a committed ego yields in an emergency only if braking at this stops"
+            "[m/s²] a committed ego yields in an emergency only if braking at this still stops"
             " its front before the line"
         ),
     )
     right_of_way_check: bool = Field(
-        description="cross-check VOIs against StopLine.right_of_way_lanes (reported in the reason)"
+        description="[-] cross-check VOIs against StopLine.right_of_way_lanes (reported in the reason)",
     )
     # -- node ---------------------------------------------------------------------
     max_ego_age: float = Field(
@@ -253,16 +298,21 @@ class DeciderParams(BaseModel):
         gt=0.0,
         le=600.0,
         description=(
-            "[s] predictions stamped this much after the previous ones (a simulator's next"
-            " episode, a replay, an outage): the decision's memory restarts as at start-up"
+            "[s] predictions stamped this much after the previous ones, or before them (a"
+            " simulator's next episode, a replay, an outage; a source run again from an earlier"
+            " time, which the prediction admits only once it goes on in order): the decision's"
+            " memory (hold, pass-judge latch, start delay) restarts as at start-up (counted"
+            " restarts)"
         ),
     )
     ego_sync_timeout: float = Field(
         ge=0.0,
         le=1.0,
         description=(
-            "[s] predictions newer than the latest ego state wait this long (local monotonic"
-            " clock) for the ego state of their instant"
+            "[s] predictions whose source_stamp is newer than the latest ego state (by at most"
+            " max_ego_age, or by any amount when that one arrived within max_ego_age) wait this"
+            " long (local monotonic clock) for the ego state of their instant; after it they are"
+            " decided on the one there is (counted ego_sync_timeout)"
         ),
     )
     prediction_timeout: float = Field(
@@ -282,7 +332,9 @@ class DeciderParams(BaseModel):
             raise ValueError(
                 "yield_kinds must not contain traffic_light: a signalised line is no give-way area"
             )
-        if self.emergency_ttc > min(self.time_threshold, self.lead_time_threshold, self.follow_time_threshold):
+        if self.emergency_ttc > min(
+            self.time_threshold, self.lead_time_threshold, self.follow_time_threshold
+        ):
             raise ValueError(
                 "emergency_ttc must not exceed time_threshold, lead_time_threshold nor follow_time_threshold"
             )

@@ -1,4 +1,6 @@
 # Yield decider defaults. Units in brackets; services/yield_decider/README.md says why each value.
+# Ego's capabilities (ego_max_speed, ego_acceleration, comfort_deceleration, emergency_deceleration)
+# come from giveway/runtime/vehicle.yaml; --set vehicle.KEY=VALUE or --set NAME=VALUE overrides them.
 planning_horizon: 200.0            # [m]
 yield_kinds: [yield, stop, all_way_stop]
 conflict_zone_length: 30.0         # [m]
@@ -21,9 +23,7 @@ follower_deceleration: 2.0        # [m/s²]
 follow_heading: 45.0               # [deg]
 lateral_safety: 0.15               # [m]
 longitudinal_safety: 3.5           # [m]
-ego_acceleration: 1.0              # [m/s²] = fsm max_accel
 ego_start_delay: 0.6               # [s] = fsm clear_hold + one cycle
-ego_max_speed: 8.33                # [m/s] = fsm cruise_speed
 slow_agent_threshold: 5.0          # [m/s]
 slow_agent_speed: 5.0              # [m/s]
 slow_agent_acceleration: 1.5       # [m/s²]
@@ -37,10 +37,8 @@ reprediction_step: 0.5             # [s]
 hold_enabled: true
 clear_hold_time: 0.5               # [s]
 pass_judge_enabled: true
-comfort_deceleration: 2.5          # [m/s²]
 pass_judge_delay: 0.5              # [s]
 emergency_ttc: 1.0                 # [s]
-emergency_deceleration: 6.0        # [m/s²]
 committed_min_speed: 0.5           # [m/s]
 right_of_way_check: true
 max_ego_age: 0.5                   # [s]

@@ -1,8 +1,8 @@
-"""The pure-Python reference and the vectorised core decide identically; the parameter
-file, its validation and the README table agree."""
+"""The pure-Python reference and the vectorised core decide identically; the parameters'
+validation names the field (that the YAML, the model and the README table agree:
+tests/unit/test_params_docs.py)."""
 
 import math
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +16,6 @@ from giveway.services.yield_decider.decision import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 
 P = load_params(DeciderParams, DEFAULT_PARAMS)
-README = Path(DEFAULT_PARAMS).with_name("README.md")
 
 SCENES = {
     "figure4": scenes.figure4,
@@ -81,20 +80,6 @@ def test_crowded_scenes_exercise_every_verdict():
         ].decision.agents
     }
     assert {"route_follower", "collision", "no_intersection", "enters_before_stop_line"} <= seen
-
-
-def test_yaml_sets_every_parameter_and_nothing_else():
-    data = yaml.safe_load(Path(DEFAULT_PARAMS).read_text())
-    assert set(data) == set(DeciderParams.model_fields)
-
-
-def test_every_parameter_has_a_unit_or_is_dimensionless_and_is_in_the_readme():
-    text = README.read_text()
-    for name, field in DeciderParams.model_fields.items():
-        assert field.description, name
-        assert re.search(rf"^\| `{name}` \|", text, re.MULTILINE), (
-            f"{name} missing from README table"
-        )
 
 
 @pytest.mark.parametrize(

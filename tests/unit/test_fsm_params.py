@@ -1,34 +1,18 @@
-"""FSM parameters: one YAML with every field, validated, documented in the README table."""
+"""FSM parameters: validated with the field named; the decision's conversion for the core.
 
-import re
-from pathlib import Path
+That fsm.yaml, the model and the README table agree: tests/unit/test_params_docs.py."""
 
 import pytest
-import yaml
 
 from giveway.runtime.params import ParamsError, load_params
 from giveway.schemas.v1 import Clear, FailSafe, Leader, NoYieldArea, Yield, YieldDecision
 from giveway.services.fsm.node import decision_from_message
 from giveway.services.fsm.params import DEFAULT_PARAMS, FsmParams
 
-README = Path(DEFAULT_PARAMS).with_name("README.md")
 
-
-def test_yaml_sets_every_parameter_and_validates() -> None:
-    data = yaml.safe_load(DEFAULT_PARAMS.read_text())
-    assert set(data) == set(FsmParams.model_fields)
+def test_yaml_validates() -> None:
     params = load_params(FsmParams, DEFAULT_PARAMS)
     assert params.clear_hold == 0.5  # Autoware intersection module's stop->go hold
-
-
-def test_every_parameter_has_a_unit_and_a_readme_row() -> None:
-    text = README.read_text()
-    for name, field in FsmParams.model_fields.items():
-        assert re.search(r"\[[^\]]+\]", field.description or ""), f"{name} has no unit"
-        row = re.search(rf"^\| `{name}` \| ([^|]+) \| ([^|]+) \|", text, re.M)
-        assert row, f"{name} missing from the README table"
-        default = float(yaml.safe_load(DEFAULT_PARAMS.read_text())[name])
-        assert float(row.group(2).strip()) == pytest.approx(default), f"README default of {name}"
 
 
 @pytest.mark.parametrize(

@@ -359,12 +359,3 @@ def test_extreme_but_valid_values_give_finite_predictions():
         assert predicted | {i + 1 for i, _ in result.rejected} == {1, 2}
         for agent in result.agents:
             assert all(np.isfinite(m.trajectory).all() for m in agent.modes)
-
-
-def test_the_yaml_defaults_are_the_code_defaults():
-    """prediction.yaml is what the service runs with; the model's own defaults (used by the
-    benchmark and these tests) must not drift from it."""
-    from giveway.runtime.params import load_params
-    from giveway.services.prediction.params import DEFAULT_PARAMS
-
-    assert load_params(PredictionParams, DEFAULT_PARAMS) == PredictionParams()
