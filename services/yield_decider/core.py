@@ -73,7 +73,7 @@ def route_followers(
     b = np.where(ok, y0 - (y1 - y0) / safe_dx * x0, np.inf)
     dth = wrap_angle(frame.yaw[i0] - th)
     follower = (np.abs(b) < params.lane_assignment_threshold) & (
-        np.abs(dth) < params.max_yaw_deviation_rad
+        np.abs(dth) < params.max_yaw_deviation
     )
     if params.follower_lane_check:
         on_route = np.array(

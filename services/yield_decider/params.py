@@ -84,8 +84,8 @@ class DeciderParams(YamlParams):
     )
     max_yaw_deviation: float = Field(
         gt=0.0,
-        le=90.0,
-        description="[deg] |Δθ| of eq. (2) below this (and small |b|): route follower",
+        le=math.pi / 2.0,
+        description="[rad] |Δθ| of eq. (2) below this (and small |b|): route follower",
     )
     follower_lane_check: bool = Field(
         description=(
@@ -142,8 +142,8 @@ class DeciderParams(YamlParams):
     )
     follow_heading: float = Field(
         ge=0.0,
-        le=90.0,
-        description="[deg] an agent whose heading is within this of the route waypoint's drives ego's way",
+        le=math.pi / 2.0,
+        description="[rad] an agent whose heading is within this of the route waypoint's drives ego's way",
     )
     lateral_safety: float = Field(
         ge=0.0,
@@ -343,11 +343,7 @@ class DeciderParams(YamlParams):
     @property
     def follow_heading_cos(self) -> float:
         """cos(follow_heading): a pair whose heading difference has a larger cosine is a following one."""
-        return math.cos(math.radians(self.follow_heading))
-
-    @property
-    def max_yaw_deviation_rad(self) -> float:
-        return math.radians(self.max_yaw_deviation)
+        return math.cos(self.follow_heading)
 
     def pass_judge_distance(self, speed: float) -> float:
         """[m] v²/(2a) + v·t_delay: closer to the line than this, ego cannot stop comfortably."""

@@ -66,7 +66,7 @@ def route_followers(
         follower = (
             b is not None
             and abs(b) < params.lane_assignment_threshold
-            and abs(dth) < params.max_yaw_deviation_rad
+            and abs(dth) < params.max_yaw_deviation
         )
         if (
             params.follower_lane_check

@@ -12,7 +12,7 @@ max_path_length: 400.0             # [m]
 max_agent_speed: 70.0              # [m/s]
 max_route_offset: 20.0             # [m]
 lane_assignment_threshold: 3.0     # [m]
-max_yaw_deviation: 15.0            # [deg]
+max_yaw_deviation: 0.2617993877991494 # [rad] 15°
 follower_lane_check: true
 intersect_distance: 1.5            # [m]
 stop_line_tolerance: 0.5           # [m]
@@ -20,7 +20,7 @@ time_threshold: 2.0                # [s]
 lead_time_threshold: 1.5           # [s]
 follow_time_threshold: 1.75        # [s]
 follower_deceleration: 2.0        # [m/s²]
-follow_heading: 45.0               # [deg]
+follow_heading: 0.7853981633974483 # [rad] 45°
 lateral_safety: 0.15               # [m]
 longitudinal_safety: 3.5           # [m]
 ego_start_delay: 0.6               # [s] = fsm clear_hold + one cycle
