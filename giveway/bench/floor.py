@@ -8,7 +8,6 @@ the intermediate hops too, as it does on the pipeline's (payload sizes, stage sp
 both chains carry the same fan-out.
 """
 
-import subprocess
 import sys
 import threading
 import time
@@ -17,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
+from giveway.launcher import processes
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace
 
@@ -51,10 +51,10 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
     keys = KeySpace(vehicle)
     hop_keys = [keys.stream(h) for h in HOPS]
     relays = [
-        subprocess.Popen(
+        processes.spawn(
             [sys.executable, "-m", "giveway.bench.relay", "--connect", router,
              "--sub", hop_keys[i], "--pub", hop_keys[i + 1], "--size", str(sizes[i + 1])],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            log=None,
         )
         for i in range(len(HOPS) - 1)
     ]
@@ -113,10 +113,7 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
             return FloorResult(latencies_ms=list(latencies), sent=count, stage_ms=stages)
     finally:
         session.close()
-        for relay in relays:
-            relay.terminate()
-        for relay in relays:
-            relay.wait(timeout=5)
+        processes.stop(relays)
 
 
 def _warm_up(publisher, filler: bytes, sent_at: dict[int, float], lock: threading.Lock) -> None:

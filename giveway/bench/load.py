@@ -14,7 +14,7 @@ import tempfile
 from dataclasses import dataclass
 
 from giveway.bench.pipeline import run_pipeline, start_stack
-from giveway.sim.stack import rss_mb
+from giveway.launcher.processes import rss_mb
 
 
 @dataclass(frozen=True)

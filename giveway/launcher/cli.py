@@ -11,7 +11,6 @@ Ctrl-C stops services, then routers, then removes the namespaces.
 import argparse
 import json
 import signal
-import socket
 import sys
 import tempfile
 import threading
@@ -19,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from giveway.launcher import security
+from giveway.launcher import processes, security
 from giveway.launcher.compose import compose_yaml
 from giveway.launcher.health import WATCHER
 from giveway.launcher.netns import NetnsError, VehicleNet
@@ -118,12 +117,6 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 class Launch:
     def __init__(self, placement: Placement, args: argparse.Namespace, log: Logger) -> None:
         self.placement = placement
@@ -210,21 +203,9 @@ class Launch:
             self._shut_down()
 
     def _bring_up(self) -> None:
-        if self.args.netns:
-            self.net = VehicleNet(self.placement)
-            self.net.up()
-            self.endpoints = {
-                c: self.placement.router_endpoint(c) for c in self.placement.computers
-            }
-        else:
-            self.endpoints = {c: f"tcp/127.0.0.1:{_free_port()}" for c in self.placement.computers}
+        self._open_network()
         if self.args.secure:
-            (self.logdir / "zenoh").mkdir(parents=True, exist_ok=True)
-            identities = [f"router-{c}" for c in self.placement.computers]
-            identities += [*security.SERVICE_IDS, *security.OBSERVERS]
-            addresses = [c.address for c in self.placement.computers.values()] if self.net else []
-            self.pki = security.make_pki(self.logdir / "pki", identities, addresses)
-            self.endpoints = {c: "tls/" + e.split("/", 1)[1] for c, e in self.endpoints.items()}
+            self._make_pki()
         # Scenario network first: the map service serves it.
         self.values = {
             "scenario": self.args.scenario,
@@ -238,16 +219,41 @@ class Launch:
         self.values["map_file"] = str(
             prepare(self.logdir / "scenario", self.args.scenario, self.args.seed)
         )
-        py = [sys.executable, "-m", "giveway.cli"]
+        self._start_routers()
+        self._start_services()
+        self._start_health()
+
+    def _open_network(self) -> None:
+        """The namespaces with ``--netns``, and every computer's router endpoint."""
+        if self.args.netns:
+            self.net = VehicleNet(self.placement)
+            self.net.up()
+            self.endpoints = {
+                c: self.placement.router_endpoint(c) for c in self.placement.computers
+            }
+        else:
+            self.endpoints = {
+                c: f"tcp/127.0.0.1:{processes.free_port()}" for c in self.placement.computers
+            }
+
+    def _make_pki(self) -> None:
+        """Test certificates for every router, service and observer; TLS endpoints."""
+        (self.logdir / "zenoh").mkdir(parents=True, exist_ok=True)
+        identities = [f"router-{c}" for c in self.placement.computers]
+        identities += [*security.SERVICE_IDS, *security.OBSERVERS]
+        addresses = [c.address for c in self.placement.computers.values()] if self.net else []
+        self.pki = security.make_pki(self.logdir / "pki", identities, addresses)
+        self.endpoints = {c: "tls/" + e.split("/", 1)[1] for c, e in self.endpoints.items()}
+
+    def _start_routers(self) -> None:
         for computer in self.placement.computers:
-            argv = [
-                *py,
+            argv = processes.giveway_argv(
                 "router",
                 "--listen",
                 self.endpoints[computer],
                 "--zenoh",
                 str(self._router_config(computer)),
-            ]
+            )
             for other in self.placement.peers_of(computer):
                 argv += ["--connect", self.endpoints[other]]
             self.supervisor.start(
@@ -255,16 +261,21 @@ class Launch:
                 self._prefix(computer) + argv,
                 log=self.logdir / f"router-{computer}.log",
             )
+
+    def _start_services(self) -> None:
+        """Every service but the episodes' bridge, a client of its computer's router."""
         for computer, comp in self.placement.computers.items():
             for service in comp.services:
                 if SERVICES[service].episodic:
                     continue
                 self.supervisor.start(
                     service,
-                    self._prefix(computer) + py + service_argv(service, self.values),
+                    self._prefix(computer) + processes.giveway_argv(*service_argv(service, self.values)),
                     log=self.logdir / f"{service}.log",
                     env=self._client_env(computer, SERVICES[service].liveliness),
                 )
+
+    def _start_health(self) -> None:
         # Health is watched from the computer that runs the episodes: what it sees is what counts.
         watch_from = self.placement.computer_of("bridge")
         argv = [sys.executable, "-m", "giveway.launcher.health", "--watch"]
@@ -321,7 +332,6 @@ class Launch:
 
     def _episodes(self) -> int:
         bridge_on = self.placement.computer_of("bridge")
-        py = [sys.executable, "-m", "giveway.cli"]
         results: list[dict[str, Any]] = []
         for k in range(self.args.episodes):
             out = self.logdir / f"episode-{k}.json"
@@ -329,7 +339,7 @@ class Launch:
             name = f"bridge-{k}"
             self.supervisor.start(
                 name,
-                self._prefix(bridge_on) + py + service_argv("bridge", values),
+                self._prefix(bridge_on) + processes.giveway_argv(*service_argv("bridge", values)),
                 log=self.logdir / f"{name}.log",
                 env=self._client_env(bridge_on, SERVICES["bridge"].liveliness),
                 oneshot=True,

@@ -7,14 +7,14 @@ crashes once comes back at once while one that crash-loops does not spin the CPU
 One-shot processes (an episode's bridge) are never restarted.
 """
 
-import os
-import signal
 import subprocess
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from giveway.launcher import processes
 
 Event = Callable[[str, str, dict], None]  # (process name, event, fields)
 
@@ -35,7 +35,7 @@ class Backoff:
 class Child:
     name: str
     argv: list[str]
-    env: dict[str, str]
+    env: dict[str, str]  # on top of the launcher's own environment
     log: Path
     oneshot: bool = False
     proc: subprocess.Popen | None = None
@@ -80,25 +80,15 @@ class Supervisor:
         with self._lock:
             if name in self.children and self.children[name].running:
                 raise ValueError(f"{name} is already running")
-            child = Child(
-                name, argv, {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}, log, oneshot
-            )
+            child = Child(name, argv, dict(env or {}), log, oneshot)
             self.children[name] = child
             self._spawn(child)
         return child
 
     def _spawn(self, child: Child) -> None:
-        child.log.parent.mkdir(parents=True, exist_ok=True)
-        with child.log.open("a") as out:
-            # A new session per child: Ctrl-C in the terminal reaches the launcher only,
-            # which then stops children in order instead of all dying at once.
-            child.proc = subprocess.Popen(
-                child.argv,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                env=child.env,
-                start_new_session=True,
-            )
+        # A new session per child: Ctrl-C in the terminal reaches the launcher only,
+        # which then stops children in order instead of all dying at once.
+        child.proc = processes.spawn(child.argv, log=child.log, env=child.env)
         child.started_at = time.monotonic()
         child.restart_at = None
         self._on_event(child.name, "started", {"pid": child.proc.pid, "restarts": child.restarts})
@@ -146,15 +136,8 @@ class Supervisor:
                     for n in names
                     if n in self.children and self.children[n].running
                 ]
+                processes.stop([child.proc for child in live], grace=grace)
                 for child in live:
-                    child.proc.send_signal(signal.SIGTERM)
-                deadline = time.monotonic() + grace
-                for child in live:
-                    try:
-                        child.proc.wait(timeout=max(0.05, deadline - time.monotonic()))
-                    except subprocess.TimeoutExpired:
-                        child.proc.kill()
-                        child.proc.wait()
                     self._on_event(child.name, "stopped", {"code": child.proc.returncode})
                 for name in names:
                     if name in self.children:

@@ -1,16 +1,14 @@
 """The pipeline as child processes: a router, the map, prediction, decider and FSM services.
 
-Each child is ``python -m giveway.cli <service> serve ... --connect <router>``; they stop
-with SIGTERM (Node.run closes cleanly on it) and are killed if they do not within a grace time.
+Each child is ``python -m giveway.cli <service> serve ... --connect <router>``, started and
+stopped through giveway.launcher.processes; they stop with SIGTERM (Node.run closes cleanly
+on it) and are killed if they do not within a grace time.
 """
 
-import os
-import signal
-import socket
 import subprocess
-import sys
-import time
 from pathlib import Path
+
+from giveway.launcher import processes
 
 SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", "fsm"))
 # The FSM's defaults suit a 30 km/h yield area and no v1 stream carries lane limits to it;
@@ -45,40 +43,6 @@ SERVICE_SETTINGS = {
 }
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def wait_for_port(endpoint: str, proc: subprocess.Popen, timeout: float = 20.0) -> None:
-    host, port = endpoint.split("/", 1)[1].rsplit(":", 1)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(
-                f"the router exited with {proc.returncode} before listening on {endpoint}"
-            )
-        try:
-            with socket.create_connection((host, int(port)), timeout=0.2):
-                return
-        except OSError:
-            time.sleep(0.05)
-    raise TimeoutError(f"nothing listens on {endpoint} after {timeout} s")
-
-
-def rss_mb(pid: int, field: str = "VmRSS") -> float:
-    """[MiB] a process's resident memory (``VmHWM``: its peak), nan if it is gone."""
-    try:
-        with open(f"/proc/{pid}/status") as status:
-            for line in status:
-                if line.startswith(field + ":"):
-                    return int(line.split()[1]) / 1024.0
-    except FileNotFoundError:
-        pass
-    return float("nan")
-
-
 class Stack:
     """``settings``: extra command-line arguments per service (default: the closed loop's)."""
 
@@ -98,14 +62,10 @@ class Stack:
         self.map_net: Path | None = None
 
     def _start(self, name: str, *args: str) -> subprocess.Popen:
-        log = (self.logdir / f"{name}.log").open("a")
-        env = {**os.environ, "PYTHONUNBUFFERED": "1", "GIVEWAY_VEHICLE": self.vehicle}
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "giveway.cli", *args],
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            env=env,
-            start_new_session=True,
+        proc = processes.spawn(
+            processes.giveway_argv(*args),
+            log=self.logdir / f"{name}.log",
+            env={"GIVEWAY_VEHICLE": self.vehicle},
         )
         self.procs[name] = proc
         return proc
@@ -113,9 +73,9 @@ class Stack:
     def start(self, net: Path | None) -> str:
         """Router first (the services connect to it), then the services, and the map service
         on ``net`` unless it is None (the caller publishes a map); returns the router endpoint."""
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.endpoint = f"tcp/127.0.0.1:{processes.free_port()}"
         router = self._start("router", "router", "--listen", self.endpoint)
-        wait_for_port(self.endpoint, router)
+        processes.wait_for_port(self.endpoint, router, what="the router")
         for name, _ in SERVICES:
             self._start(name, name, "serve", "--connect", self.endpoint, *self.settings.get(name, ()))
         if net is not None:
@@ -143,24 +103,20 @@ class Stack:
 
     def _stop(self, name: str, grace: float = 5.0) -> None:
         proc = self.procs.pop(name, None)
-        if proc is None:
-            return
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
-            try:
-                proc.wait(timeout=grace)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        if proc is not None:
+            processes.stop([proc], grace=grace)
 
     def rss_mb(self, field: str = "VmRSS") -> dict[str, float]:
         """[MiB] resident memory of every service (``VmHWM``: its peak so far); nan once exited."""
-        return {name: rss_mb(proc.pid, field) for name, proc in self.procs.items() if name != "router"}
+        return {
+            name: processes.rss_mb(proc.pid, field) for name, proc in self.procs.items() if name != "router"
+        }
 
     def stop(self) -> None:
         """Services first, the router last, so nobody loses its router while closing."""
-        for name in [n for n in self.procs if n != "router"] + ["router"]:
-            self._stop(name)
+        services = [self.procs.pop(n) for n in [n for n in self.procs if n != "router"]]
+        processes.stop(services)
+        self._stop("router")
 
     def __enter__(self) -> "Stack":
         return self

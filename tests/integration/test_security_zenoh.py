@@ -15,9 +15,10 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from conftest import free_port, wait_for_port, wait_until
+from conftest import wait_until
 
 from giveway.launcher import security
+from giveway.launcher.processes import free_port, wait_for_port
 from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import KeySpace, decode_envelope
 from giveway.schemas.v1 import BehaviorState, StopLine, StopLines, YieldDecision
@@ -53,7 +54,7 @@ def net(pki: security.Pki, processes, tmp_path: Path) -> dict[str, str]:
         argv = ["router", "--listen", endpoints[r], "--zenoh", str(cfg)]
         if i:
             argv += ["--connect", endpoints[ROUTERS[0]]]
-        wait_for_port(endpoints[r], processes.giveway(*argv, name=r))
+        wait_for_port(endpoints[r], processes.giveway(*argv, name=r), timeout=15.0)
     return endpoints
 
 
