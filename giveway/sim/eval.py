@@ -74,33 +74,11 @@ def episode_list(args: argparse.Namespace, workdir: Path) -> list:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     policies = [p.strip() for p in args.policy.split(",") if p.strip()]
-    unknown = [p for p in policies if p not in POLICIES]
-    if unknown or args.episodes < 1:
-        print(
-            f"giveway eval: unknown policy {unknown} (known: {', '.join(POLICIES)})"
-            " or --episodes < 1",
-            file=sys.stderr,
-        )
+    checked = _checked_inputs(args, policies)
+    if checked is None:
         return 2
-    try:
-        params = sim_params.load(args.params, args.overrides)
-    except ParamsError as exc:
-        print(f"giveway eval: {exc}", file=sys.stderr)
-        return 2
-    try:
-        settings = pipeline_settings(args.pipeline_set)
-    except ValueError as exc:
-        print(f"giveway eval: {exc}", file=sys.stderr)
-        return 2
-    if args.noise not in params.noise:
-        print(
-            f"giveway eval: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}",
-            file=sys.stderr,
-        )
-        return 2
+    params, settings = checked
     with tempfile.TemporaryDirectory(prefix="giveway-eval-") as tmp:
         workdir = Path(args.workdir or tmp)
         outdir = Path(args.keep_sumo_output) if args.keep_sumo_output else workdir / "sumo"
@@ -110,33 +88,11 @@ def run(args: argparse.Namespace) -> int:
         except (KeyError, ValueError, FileNotFoundError, RuntimeError) as exc:
             print(f"giveway eval: {exc}", file=sys.stderr)
             return 2
-        summary: dict = {"policies": {}}
-        with Progress(
-            TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TextColumn("{task.fields[last]}"),
-        ) as progress:
-            for policy in policies:
-                task = progress.add_task(f"{policy:12s}", total=len(episodes), last="")
-
-                def done(r, task=task) -> None:
-                    progress.update(
-                        task,
-                        advance=1,
-                        last=f"{r.scenario}-{r.episode_seed}: {'ok' if r.success else 'FAIL'}",
-                    )
-
-                try:
-                    results = _run_one(
-                        policy, episodes, params, outdir, workdir, args.noise, done, settings, args.decisions
-                    )
-                except RuntimeError as exc:
-                    progress.stop()
-                    print(f"giveway eval: policy {policy}: {exc}", file=sys.stderr)
-                    return 1
-                summary["policies"][policy] = summarize(results)
+        summary = _run_policies(
+            policies, episodes, params=params, outdir=outdir, workdir=workdir, args=args, settings=settings
+        )
+        if summary is None:
+            return 1
         Path(args.json_out).write_text(json.dumps(summary, indent=2))
         if args.report:
             report(summary, Path(args.report))
@@ -149,13 +105,87 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checked_inputs(args: argparse.Namespace, policies: list[str]):
+    """(sim parameters, service settings) from the arguments, or None after saying on
+    stderr what is wrong with them."""
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown or args.episodes < 1:
+        print(
+            f"giveway eval: unknown policy {unknown} (known: {', '.join(POLICIES)})"
+            " or --episodes < 1",
+            file=sys.stderr,
+        )
+        return None
+    try:
+        params = sim_params.load(args.params, args.overrides)
+    except ParamsError as exc:
+        print(f"giveway eval: {exc}", file=sys.stderr)
+        return None
+    try:
+        settings = pipeline_settings(args.pipeline_set)
+    except ValueError as exc:
+        print(f"giveway eval: {exc}", file=sys.stderr)
+        return None
+    if args.noise not in params.noise:
+        print(
+            f"giveway eval: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}",
+            file=sys.stderr,
+        )
+        return None
+    return params, settings
+
+
+def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings) -> dict | None:
+    """Every policy on the episodes under a progress bar: the eval JSON's summary, or None
+    after saying on stderr why a policy could not run."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    summary: dict = {"policies": {}}
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[last]}"),
+    ) as progress:
+        for policy in policies:
+            task = progress.add_task(f"{policy:12s}", total=len(episodes), last="")
+
+            def done(r, task=task) -> None:
+                progress.update(
+                    task,
+                    advance=1,
+                    last=f"{r.scenario}-{r.episode_seed}: {'ok' if r.success else 'FAIL'}",
+                )
+
+            try:
+                results = _run_one(
+                    policy,
+                    episodes,
+                    params=params,
+                    outdir=outdir,
+                    workdir=workdir,
+                    noise=args.noise,
+                    done=done,
+                    settings=settings,
+                    decisions_path=args.decisions,
+                )
+            except RuntimeError as exc:
+                progress.stop()
+                print(f"giveway eval: policy {policy}: {exc}", file=sys.stderr)
+                return None
+            summary["policies"][policy] = summarize(results)
+    return summary
+
+
 def pipeline_settings(overrides: list[str]) -> dict[str, tuple[str, ...]]:
-    """The closed loop's service settings with ``SERVICE:KEY=VALUE`` overrides appended (the
-    services apply their ``--set`` flags in order: the last one wins)."""
-    from giveway.sim.stack import SERVICE_SETTINGS, SERVICES
+    """The closed loop's service settings (closed_loop.yaml) with ``SERVICE:KEY=VALUE``
+    overrides appended (the services apply their ``--set`` flags in order: the last one wins)."""
+    from giveway.sim import closed_loop
+    from giveway.sim.stack import SERVICES
 
     names = [name for name, _ in SERVICES]
-    settings = dict(SERVICE_SETTINGS)
+    settings = closed_loop.load().flags()
     for item in overrides:
         service, sep, assignment = item.partition(":")
         if not sep or "=" not in assignment or service not in names:
@@ -188,7 +218,7 @@ class DecisionLog:
             self._file.close()
 
 
-def _run_one(policy, episodes, params, outdir, workdir, noise, done, settings, decisions_path):
+def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path):
     if policy != "giveway":
         return run_policy(policy, episodes, params, outdir, noise=noise, on_result=done)
     from giveway.sim.pipeline import PipelineLink

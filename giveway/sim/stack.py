@@ -2,61 +2,34 @@
 
 Each child is ``python -m giveway.cli <service> serve ... --connect <router>``, started and
 stopped through giveway.launcher.processes; they stop with SIGTERM (Node.run closes cleanly
-on it) and are killed if they do not within a grace time.
+on it) and are killed if they do not within a grace time. By default the services run with
+the closed loop's settings (closed_loop.yaml).
 """
 
 import subprocess
 from pathlib import Path
 
 from giveway.launcher import processes
+from giveway.sim import closed_loop
 
 SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", "fsm"))
-# The FSM's defaults suit a 30 km/h yield area and no v1 stream carries lane limits to it;
-# the scenarios are 50 km/h (and faster) roads, and the bridge caps ego at each lane's limit,
-# so in the closed loop ego cruises at the urban limit with a brisker acceleration (ISO 15622's
-# 2 m/s², below the ego vehicle type's 2.6), as SUMO's own driver does; the decider's model of
-# ego's time costs gets the same figures.
-#
-# In the closed loop the EgoState of every step does come, so the decider and the FSM wait
-# for it as long as it takes (up to 1 s, not 0.1 s): on an overloaded machine (two
-# evaluations side by side) it can be more than 0.1 s behind, and a decision on the step
-# before would make the run depend on that.
-#
-# The closed loop runs in lockstep: simulated time stands still while the bridge waits, so the
-# services' wall-clock silence watchdogs (the FSM's decision_timeout and ego_timeout, the
-# decider's prediction_timeout) measure the simulator's speed, not the pipeline's health. A
-# slow step (a SUMO step on a loaded machine) would make them step the machine with a stale
-# input, whose output the bridge never applies (it waits for the answer carrying its step's
-# seq) but whose state the next steps inherit: the run would depend on wall-clock speed. They
-# are set above the bridge's lockstep_timeout (sim.yaml), which brakes ego on an unanswered
-# step and counts it stale instead.
-LOCKSTEP_WATCHDOG_S = 10.0
-SERVICE_SETTINGS = {
-    "fsm": (
-        "--set", "cruise_speed=13.89", "--set", "max_accel=2.0", "--set", "ego_sync_timeout=1.0",
-        "--set", f"decision_timeout={LOCKSTEP_WATCHDOG_S}", "--set", f"ego_timeout={LOCKSTEP_WATCHDOG_S}",
-    ),
-    "decider": (
-        "--set", "ego_max_speed=13.89", "--set", "ego_acceleration=2.0",
-        "--set", "ego_sync_timeout=1.0", "--set", f"prediction_timeout={LOCKSTEP_WATCHDOG_S}",
-    ),
-}
 
 
 class Stack:
-    """``settings``: extra command-line arguments per service (default: the closed loop's)."""
+    """``settings``: extra command-line arguments per service (default: the closed loop's,
+    ``closed_loop.load().flags()``)."""
 
     def __init__(
         self,
         logdir: Path,
         *,
         vehicle: str = "ego",
-        settings: dict[str, tuple[str, ...]] = SERVICE_SETTINGS,
+        settings: dict[str, tuple[str, ...]] | None = None,
     ) -> None:
         self.logdir = Path(logdir)
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.vehicle = vehicle
-        self.settings = settings
+        self.settings = closed_loop.load().flags() if settings is None else settings
         self.endpoint = ""
         self.procs: dict[str, subprocess.Popen] = {}
         self.map_net: Path | None = None

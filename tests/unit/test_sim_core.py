@@ -248,9 +248,10 @@ def test_sim_yaml_loads_and_rejects_unknown_keys(tmp_path: Path):
 
 
 def test_pipeline_set_appends_to_the_closed_loop_settings_and_rejects_what_it_cannot_place():
+    from giveway.sim import closed_loop
     from giveway.sim.eval import pipeline_settings
-    from giveway.sim.stack import SERVICE_SETTINGS
 
+    SERVICE_SETTINGS = closed_loop.load().flags()
     got = pipeline_settings(["decider:follow_time_threshold=2.0", "prediction:particles=30"])
     assert got["decider"] == (*SERVICE_SETTINGS["decider"], "--set", "follow_time_threshold=2.0")
     assert got["prediction"] == ("--set", "particles=30")
@@ -266,7 +267,9 @@ def test_the_closed_loops_settings_load_and_keep_wall_clock_watchdogs_out_of_loc
     from giveway.services.fsm.params import FsmParams
     from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_YAML
     from giveway.services.yield_decider.params import DeciderParams
-    from giveway.sim.stack import SERVICE_SETTINGS
+    from giveway.sim import closed_loop
+
+    SERVICE_SETTINGS = closed_loop.load().flags()
 
     def overrides(service: str) -> list[str]:
         flags = SERVICE_SETTINGS[service]
@@ -279,6 +282,21 @@ def test_the_closed_loops_settings_load_and_keep_wall_clock_watchdogs_out_of_loc
     # FSM on a stale input and make the lockstep run depend on the machine's speed
     assert min(fsm.decision_timeout, fsm.ego_timeout, decider.prediction_timeout) > step_wait
     assert fsm.cruise_speed == decider.ego_max_speed and fsm.max_accel == decider.ego_acceleration
+
+
+def test_the_closed_loops_settings_refuse_an_unknown_service_or_key(tmp_path: Path):
+    from giveway.runtime.params import ParamsError
+    from giveway.sim import closed_loop
+
+    for text, problem in (
+        ("lockstep_watchdog: 10.0\nservices: {router: {x: 1}}\n", "router"),
+        ("lockstep_watchdg: 10.0\nservices: {}\n", "lockstep_watchdg"),
+        ("lockstep_watchdog: 10.0\nservices: {fsm: {cruise_speed: [1]}}\n", "cruise_speed"),
+    ):
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text)
+        with pytest.raises(ParamsError, match=problem):
+            closed_loop.load(bad)
 
 
 def test_a_stale_steps_report_names_each_hops_stream_counters():
