@@ -44,87 +44,15 @@ def compose_dict(placement: Placement, computer: str | None = None) -> dict[str,
     values = container_values()
     host_net = computer is not None
     services: dict[str, Any] = {}
-
-    def networking(address: str) -> dict[str, Any]:
-        if host_net:
-            return {"network_mode": "host"}
-        return {"networks": {"vehicle": {"ipv4_address": address}}}
-
     for name in names:
         comp = placement.computers[name]
-        router = f"router-{name}"
-        listen = f"tcp/{'0.0.0.0' if host_net else comp.address}:{placement.zenoh_port}"
-        command = ["-c", "/etc/zenoh/router.json5", "-l", listen]
-        for other in placement.peers_of(name):
-            command += ["-e", placement.router_endpoint(other)]
-        services[router] = {
-            "image": ZENOH_IMAGE,
-            "command": command,
-            "environment": {"RUST_LOG": "info"},
-            "volumes": ["./zenoh/router.json5:/etc/zenoh/router.json5:ro"],
-            "restart": "unless-stopped",
-            **networking(comp.address),
-        }
+        services[f"router-{name}"] = _router_entry(placement, name, host_net=host_net)
         if any(s in ("map", "bridge") for s in comp.services) and SCENARIO_JOB not in services:
-            services[SCENARIO_JOB] = {
-                "image": IMAGE,
-                "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
-                "command": [
-                    "up",
-                    "--prepare-scenario",
-                    SCENARIO_DIR,
-                    "--scenario",
-                    values["scenario"],
-                    "--seed",
-                    values["seed"],
-                ],
-                "volumes": ["scenario:/var/lib/giveway"],
-                "restart": "no",
-                "network_mode": "none",
-            }
+            services[SCENARIO_JOB] = _scenario_job(values)
         for service in comp.services:
-            spec = SERVICES[service]
-            depends: dict[str, Any] = {router: {"condition": "service_started"}}
-            if service in ("map", "bridge"):
-                depends[SCENARIO_JOB] = {"condition": "service_completed_successfully"}
-            if spec.episodic:
-                # The episode starts once every stage in this file answers.
-                for other in (s for n in names for s in placement.computers[n].services):
-                    if not SERVICES[other].episodic:
-                        depends[other] = {"condition": "service_healthy"}
-            entry: dict[str, Any] = {
-                "image": IMAGE,
-                "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
-                "command": service_argv(service, values),
-                "environment": {
-                    "GIVEWAY_VEHICLE": placement.vehicle,
-                    "GIVEWAY_ZENOH_MODE": "client",
-                    "GIVEWAY_ZENOH_CONNECT": placement.router_endpoint(name),
-                    "GIVEWAY_ZENOH_CONFIG": f"{ZENOH_DIR}/{spec.config}",
-                },
-                "volumes": [f"./zenoh:{ZENOH_DIR}:ro", "scenario:/var/lib/giveway"],
-                "depends_on": depends,
-                **networking("" if host_net else _service_address(placement, name, service)),
-            }
-            if spec.episodic:
-                entry["restart"] = "no"
-            else:
-                entry["restart"] = "unless-stopped"
-                entry["healthcheck"] = {
-                    "test": [
-                        "CMD",
-                        "python",
-                        "-m",
-                        "giveway.launcher.health",
-                        "--check",
-                        spec.liveliness,
-                    ],
-                    "interval": "5s",
-                    "timeout": "4s",
-                    "retries": 3,
-                    "start_period": "30s",
-                }
-            services[service] = entry
+            services[service] = _service_entry(
+                placement, name, service, names=names, values=values, host_net=host_net
+            )
     doc: dict[str, Any] = {
         "name": f"giveway-{placement.vehicle}" + (f"-{computer}" if computer else ""),
         "services": services,
@@ -135,6 +63,101 @@ def compose_dict(placement: Placement, computer: str | None = None) -> dict[str,
             "vehicle": {"driver": "bridge", "ipam": {"config": [{"subnet": placement.subnet}]}}
         }
     return doc
+
+
+def _networking(address: str, *, host_net: bool) -> dict[str, Any]:
+    if host_net:
+        return {"network_mode": "host"}
+    return {"networks": {"vehicle": {"ipv4_address": address}}}
+
+
+def _router_entry(placement: Placement, name: str, *, host_net: bool) -> dict[str, Any]:
+    """The Zenoh router container of computer ``name``, linked to its peers' routers."""
+    comp = placement.computers[name]
+    listen = f"tcp/{'0.0.0.0' if host_net else comp.address}:{placement.zenoh_port}"
+    command = ["-c", "/etc/zenoh/router.json5", "-l", listen]
+    for other in placement.peers_of(name):
+        command += ["-e", placement.router_endpoint(other)]
+    return {
+        "image": ZENOH_IMAGE,
+        "command": command,
+        "environment": {"RUST_LOG": "info"},
+        "volumes": ["./zenoh/router.json5:/etc/zenoh/router.json5:ro"],
+        "restart": "unless-stopped",
+        **_networking(comp.address, host_net=host_net),
+    }
+
+
+def _scenario_job(values: dict[str, str]) -> dict[str, Any]:
+    """The one-shot container that builds the scenario's network into the shared volume."""
+    return {
+        "image": IMAGE,
+        "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
+        "command": [
+            "up",
+            "--prepare-scenario",
+            SCENARIO_DIR,
+            "--scenario",
+            values["scenario"],
+            "--seed",
+            values["seed"],
+        ],
+        "volumes": ["scenario:/var/lib/giveway"],
+        "restart": "no",
+        "network_mode": "none",
+    }
+
+
+def _service_entry(
+    placement: Placement,
+    name: str,
+    service: str,
+    *,
+    names: list[str],
+    values: dict[str, str],
+    host_net: bool,
+) -> dict[str, Any]:
+    """The container of ``service`` on computer ``name`` (``names``: the computers in this file)."""
+    spec = SERVICES[service]
+    router = f"router-{name}"
+    depends: dict[str, Any] = {router: {"condition": "service_started"}}
+    if service in ("map", "bridge"):
+        depends[SCENARIO_JOB] = {"condition": "service_completed_successfully"}
+    if spec.episodic:
+        # The episode starts once every stage in this file answers.
+        for other in (s for n in names for s in placement.computers[n].services):
+            if not SERVICES[other].episodic:
+                depends[other] = {"condition": "service_healthy"}
+    entry: dict[str, Any] = {
+        "image": IMAGE,
+        "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
+        "command": service_argv(service, values),
+        "environment": {
+            "GIVEWAY_VEHICLE": placement.vehicle,
+            "GIVEWAY_ZENOH_MODE": "client",
+            "GIVEWAY_ZENOH_CONNECT": placement.router_endpoint(name),
+            "GIVEWAY_ZENOH_CONFIG": f"{ZENOH_DIR}/{spec.config}",
+        },
+        "volumes": [f"./zenoh:{ZENOH_DIR}:ro", "scenario:/var/lib/giveway"],
+        "depends_on": depends,
+        **_networking("" if host_net else _service_address(placement, name, service), host_net=host_net),
+    }
+    if spec.episodic:
+        entry["restart"] = "no"
+    else:
+        entry["restart"] = "unless-stopped"
+        entry["healthcheck"] = _healthcheck(spec.liveliness)
+    return entry
+
+
+def _healthcheck(liveliness: str) -> dict[str, Any]:
+    return {
+        "test": ["CMD", "python", "-m", "giveway.launcher.health", "--check", liveliness],
+        "interval": "5s",
+        "timeout": "4s",
+        "retries": 3,
+        "start_period": "30s",
+    }
 
 
 def _service_address(placement: Placement, computer: str, service: str) -> str:

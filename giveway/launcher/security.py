@@ -66,6 +66,16 @@ def make_pki(
         raise RuntimeError("the openssl command is needed to make certificates")
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
+    _make_ca(d, days)
+    ips = ["127.0.0.1", *(addresses or [])]
+    for ip in ips:
+        ipaddress.ip_address(ip)
+    identities = {name: _make_identity(d, name, ips=ips, days=days) for name in names}
+    return Pki(d / "ca.pem", identities)
+
+
+def _make_ca(d: Path, days: int) -> None:
+    """``ca.key`` and the self-signed ``ca.pem`` in ``d``."""
     _openssl("ecparam", "-name", "prime256v1", "-genkey", "-noout", "-out", "ca.key", cwd=d)
     _openssl(
         "req",
@@ -86,59 +96,47 @@ def make_pki(
         "ca.pem",
         cwd=d,
     )
-    ips = ["127.0.0.1", *(addresses or [])]
-    for ip in ips:
-        ipaddress.ip_address(ip)
-    identities = {}
-    for name in names:
-        # rustls wants PKCS#8 keys and end-entity certificates with SANs (CN alone is not checked).
-        _openssl(
-            "genpkey",
-            "-algorithm",
-            "EC",
-            "-pkeyopt",
-            "ec_paramgen_curve:prime256v1",
-            "-out",
-            f"{name}.key",
-            cwd=d,
-        )
-        _openssl(
-            "req",
-            "-new",
-            "-key",
-            f"{name}.key",
-            "-subj",
-            f"/CN={name}",
-            "-out",
-            f"{name}.csr",
-            cwd=d,
-        )
-        san = ",".join([f"DNS:{name}", "DNS:localhost", *(f"IP:{ip}" for ip in ips)])
-        (d / f"{name}.ext").write_text(
-            f"subjectAltName={san}\nbasicConstraints=critical,CA:FALSE\n"
-            "keyUsage=critical,digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\n"
-        )
-        _openssl(
-            "x509",
-            "-req",
-            "-in",
-            f"{name}.csr",
-            "-CA",
-            "ca.pem",
-            "-CAkey",
-            "ca.key",
-            "-CAcreateserial",
-            "-days",
-            str(days),
-            "-sha256",
-            "-extfile",
-            f"{name}.ext",
-            "-out",
-            f"{name}.pem",
-            cwd=d,
-        )
-        identities[name] = Identity(name, d / f"{name}.pem", d / f"{name}.key")
-    return Pki(d / "ca.pem", identities)
+
+
+def _make_identity(d: Path, name: str, *, ips: list[str], days: int) -> Identity:
+    """``name``'s key and its certificate signed by the CA in ``d``."""
+    # rustls wants PKCS#8 keys and end-entity certificates with SANs (CN alone is not checked).
+    _openssl(
+        "genpkey",
+        "-algorithm",
+        "EC",
+        "-pkeyopt",
+        "ec_paramgen_curve:prime256v1",
+        "-out",
+        f"{name}.key",
+        cwd=d,
+    )
+    _openssl("req", "-new", "-key", f"{name}.key", "-subj", f"/CN={name}", "-out", f"{name}.csr", cwd=d)
+    san = ",".join([f"DNS:{name}", "DNS:localhost", *(f"IP:{ip}" for ip in ips)])
+    (d / f"{name}.ext").write_text(
+        f"subjectAltName={san}\nbasicConstraints=critical,CA:FALSE\n"
+        "keyUsage=critical,digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\n"
+    )
+    _openssl(
+        "x509",
+        "-req",
+        "-in",
+        f"{name}.csr",
+        "-CA",
+        "ca.pem",
+        "-CAkey",
+        "ca.key",
+        "-CAcreateserial",
+        "-days",
+        str(days),
+        "-sha256",
+        "-extfile",
+        f"{name}.ext",
+        "-out",
+        f"{name}.pem",
+        cwd=d,
+    )
+    return Identity(name, d / f"{name}.pem", d / f"{name}.key")
 
 
 def tls_section(ca: Path, me: Identity | None, *, listen: bool) -> dict[str, Any]:
@@ -163,108 +161,54 @@ def _stream_keys(path: str, vehicle: str) -> list[str]:
     return keys
 
 
+# What a producer may send: its publications, their deletion, query replies, liveliness.
+PRODUCE_MESSAGES = ["put", "delete", "reply", "liveliness_token"]
+# Reading, asking and declaring interest.
+READ_MESSAGES = [
+    "declare_subscriber",
+    "declare_queryable",
+    "query",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+]
+
+
 def access_control(routers: list[str], vehicle: str = "*") -> dict[str, Any]:
     """The routers' ``access_control`` section (see the module docstring)."""
-    rules: list[dict[str, Any]] = []
-    subjects: list[dict[str, Any]] = []
-    policies: list[dict[str, Any]] = []
     anyone_known = [*SERVICE_IDS, *OBSERVERS, *routers]
-    subjects.append({"id": "authenticated", "cert_common_names": anyone_known})
-    subjects.append({"id": "routers", "cert_common_names": list(routers)})
-    # Reading, asking and declaring interest: every authenticated identity.
+    subjects: list[dict[str, Any]] = [
+        {"id": "authenticated", "cert_common_names": anyone_known},
+        {"id": "routers", "cert_common_names": list(routers)},
+    ]
     everything = ["**", "@/**"] + [
         f"giveway/{vehicle}/**/@v{m}{tail}" for m in MAJORS for tail in ("", "/**", "/@adv/**")
     ]
-    rules.append(
-        {
-            "id": "read",
-            "permission": "allow",
-            "flows": ["ingress", "egress"],
-            "messages": [
-                "declare_subscriber",
-                "declare_queryable",
-                "query",
-                "declare_liveliness_subscriber",
-                "liveliness_query",
-            ],
-            "key_exprs": everything,
-        }
-    )
-    # What arrives from another router was checked by that router: let it through.
-    rules.append(
-        {
-            "id": "transit",
-            "permission": "allow",
-            "flows": ["ingress", "egress"],
-            "messages": ["put", "delete", "reply", "liveliness_token"],
-            "key_exprs": everything,
-        }
-    )
-    policies.append({"id": "authenticated-read", "rules": ["read"], "subjects": ["authenticated"]})
-    policies.append({"id": "routers-transit", "rules": ["transit"], "subjects": ["routers"]})
-    for service in SERVICE_IDS:
-        keys = [
-            k
-            for path, versions in STREAM_VERSIONS.items()
-            if any(PRODUCERS.get(s.producer) == service for s in versions.values())
-            for k in _stream_keys(path, vehicle)
-        ]
-        keys += [
-            f"giveway/{vehicle}/diagnostics/{service}/@v1",
-            f"giveway/{vehicle}/alive/{service}",
-        ]
-        if service == "map":
-            keys += [f"giveway/{vehicle}/{q}/@v1" for q in QUERIES]
-        # Egress too: a router hands a publication to its subscribers' faces; the rule
-        # is about who produced it, so the producer's ingress check is what matters.
-        rules.append(
-            {
-                "id": f"produce-{service}",
-                "permission": "allow",
-                "flows": ["ingress"],
-                "messages": ["put", "delete", "reply", "liveliness_token"],
-                "key_exprs": sorted(set(keys)),
-            }
-        )
-        subjects.append({"id": f"id-{service}", "cert_common_names": [service]})
+    rules = [
+        # Reading, asking and declaring interest: every authenticated identity.
+        _allow("read", ["ingress", "egress"], READ_MESSAGES, everything),
+        # What arrives from another router was checked by that router: let it through.
+        _allow("transit", ["ingress", "egress"], PRODUCE_MESSAGES, everything),
+    ]
+    policies: list[dict[str, Any]] = [
+        {"id": "authenticated-read", "rules": ["read"], "subjects": ["authenticated"]},
+        {"id": "routers-transit", "rules": ["transit"], "subjects": ["routers"]},
+    ]
+    # Ingress only: a router hands a publication to its subscribers' faces too (egress);
+    # the rule is about who produced it, so the producer's ingress check is what matters.
+    producers = [(s, PRODUCE_MESSAGES, _produced_keys(s, vehicle)) for s in SERVICE_IDS]
+    producers += [(o, ["put", "liveliness_token"], _own_keys(o, vehicle)) for o in OBSERVERS]
+    for identity, messages, keys in producers:
+        rules.append(_allow(f"produce-{identity}", ["ingress"], messages, keys))
+        subjects.append({"id": f"id-{identity}", "cert_common_names": [identity]})
         policies.append(
             {
-                "id": f"{service}-produces",
-                "rules": [f"produce-{service}"],
-                "subjects": [f"id-{service}"],
-            }
-        )
-    for observer in OBSERVERS:
-        rules.append(
-            {
-                "id": f"produce-{observer}",
-                "permission": "allow",
-                "flows": ["ingress"],
-                "messages": ["put", "liveliness_token"],
-                "key_exprs": [
-                    f"giveway/{vehicle}/diagnostics/{observer}/@v1",
-                    f"giveway/{vehicle}/alive/{observer}",
-                ],
-            }
-        )
-        subjects.append({"id": f"id-{observer}", "cert_common_names": [observer]})
-        policies.append(
-            {
-                "id": f"{observer}-produces",
-                "rules": [f"produce-{observer}"],
-                "subjects": [f"id-{observer}"],
+                "id": f"{identity}-produces",
+                "rules": [f"produce-{identity}"],
+                "subjects": [f"id-{identity}"],
             }
         )
     # Delivery to subscribers: egress of anything that passed an ingress check.
-    rules.append(
-        {
-            "id": "deliver",
-            "permission": "allow",
-            "flows": ["egress"],
-            "messages": ["put", "delete", "reply", "liveliness_token"],
-            "key_exprs": everything,
-        }
-    )
+    rules.append(_allow("deliver", ["egress"], PRODUCE_MESSAGES, everything))
     policies.append(
         {"id": "deliver-to-authenticated", "rules": ["deliver"], "subjects": ["authenticated"]}
     )
@@ -275,6 +219,36 @@ def access_control(routers: list[str], vehicle: str = "*") -> dict[str, Any]:
         "subjects": subjects,
         "policies": policies,
     }
+
+
+def _allow(rule: str, flows: list[str], messages: list[str], keys: list[str]) -> dict[str, Any]:
+    return {
+        "id": rule,
+        "permission": "allow",
+        "flows": flows,
+        "messages": list(messages),
+        "key_exprs": keys,
+    }
+
+
+def _own_keys(identity: str, vehicle: str) -> list[str]:
+    """An identity's diagnostics and liveliness token."""
+    return [f"giveway/{vehicle}/diagnostics/{identity}/@v1", f"giveway/{vehicle}/alive/{identity}"]
+
+
+def _produced_keys(service: str, vehicle: str) -> list[str]:
+    """Every key ``service`` may produce: its streams (registry ``producer``), its own keys,
+    and for the map the queries it answers."""
+    keys = [
+        k
+        for path, versions in STREAM_VERSIONS.items()
+        if any(PRODUCERS.get(s.producer) == service for s in versions.values())
+        for k in _stream_keys(path, vehicle)
+    ]
+    keys += _own_keys(service, vehicle)
+    if service == "map":
+        keys += [f"giveway/{vehicle}/{q}/@v1" for q in QUERIES]
+    return sorted(set(keys))
 
 
 def router_config(pki: Pki, router: str, routers: list[str], vehicle: str = "*") -> dict[str, Any]:
