@@ -22,6 +22,7 @@ from pydantic import BaseModel
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.runtime.diagnostics import DiagnosticsBook
 from giveway.runtime.log import Logger
+from giveway.runtime.publisher import Publisher, counter_name, initial_seq
 from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode, stream_version
 from giveway.schemas.registry import QUERIES, Stream
 from giveway.schemas.v1 import Diagnostics
@@ -29,8 +30,6 @@ from giveway.schemas.v1 import Diagnostics
 M = TypeVar("M", bound=BaseModel)
 Handler = Callable[[Any, Envelope], None]
 
-LATCH_HEARTBEAT_S = 0.5
-LATCH_REPUBLISH_S = 2.0
 LIVELINESS_POLL_S = 1.0
 # Allocations between two young garbage collections (CPython: 700). A 100-agent cycle
 # allocates tens of thousands of objects that live until it ends; collecting every 700
@@ -47,84 +46,6 @@ def settle_gc() -> None:
     gc.collect()
     gc.freeze()
     gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
-
-
-def _initial_seq() -> int:
-    # Milliseconds since the epoch: a restarted producer continues above its old
-    # sequence numbers, so consumers can reject duplicates and reordering by seq alone.
-    return int(time.time() * 1000)
-
-
-def _counter_name(stream: Stream) -> str:
-    """The stream's name on Diagnostics: its path, with the major version when that is not
-    the one the pipeline uses (a node may serve an older version beside the current one)."""
-    return stream.path if STREAMS[stream.path] is stream else f"{stream.path}@v{stream.major}"
-
-
-class Publisher:
-    def __init__(self, node: "Node", stream: Stream, key: str) -> None:
-        self.stream = stream
-        self.key = key
-        self._name = _counter_name(stream)
-        self._node = node
-        self._seq = itertools.count(_initial_seq())
-        if stream.latched:
-            # Cache for late joiners; the heartbeat lets a subscriber that raced the
-            # first publication notice what it missed and fetch it from the cache.
-            self._pub: Any = zext.declare_advanced_publisher(
-                node.session,
-                key,
-                cache=zext.CacheConfig(max_samples=1),
-                sample_miss_detection=zext.MissDetectionConfig(heartbeat=LATCH_HEARTBEAT_S),
-                publisher_detection=True,
-            )
-        else:
-            # Block, not drop, while the link's queue is full: Zenoh's default drops a sample
-            # that finds no room within 1 ms, and a large PredictedObjects on a loaded machine
-            # did (a lockstep step went unanswered). Receivers take the newest (latest_only),
-            # so a slow consumer costs freshness, never a silent loss.
-            self._pub = node.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
-        self._last: tuple[BaseModel, float | None] | None = None
-        # put and the periodic republish of latched data from the timer thread: without it a
-        # republish that read the old message could send it after a new one went out, and
-        # subscribers would hold the old one until the next republish
-        self._put_lock = threading.Lock()
-        if stream.latched:
-            # The advanced subscriber's history query can still race a subscriber that
-            # appears while the publisher does (seen on loaded machines): latched data is
-            # also put again periodically, with a new seq, until it is replaced.
-            node.every(LATCH_REPUBLISH_S, self._republish)
-
-    def _republish(self) -> None:
-        with self._put_lock:
-            if self._last is not None:
-                message, stamp = self._last
-                self._send(message, stamp)
-
-    def put(self, message: BaseModel, *, stamp: float | None = None) -> int:
-        if not isinstance(message, self.stream.model):
-            raise TypeError(f"{self.key} carries {self.stream.schema}, not {type(message).__name__}")
-        if not self.stream.latched:
-            return self._send(message, stamp)
-        with self._put_lock:
-            self._last = (message, stamp)
-            return self._send(message, stamp)
-
-    def _send(self, message: BaseModel, stamp: float | None) -> int:
-        seq = next(self._seq)
-        timed = self._node.log.enabled("debug")
-        t0 = time.perf_counter() if timed else 0.0
-        data = encode(message, seq=seq, source=self._node.service, stamp=stamp)
-        t1 = time.perf_counter() if timed else 0.0
-        self._pub.put(data)
-        self._node.diagnostics.count(f"published/{self._name}")
-        if timed:
-            self._node.log.debug("published", stream=self._name, bytes=len(data),
-                                 encode_ms=(t1 - t0) * 1e3, put_ms=(time.perf_counter() - t1) * 1e3)
-        return seq
-
-    def undeclare(self) -> None:
-        self._pub.undeclare()
 
 
 # A decoded sample with the perf_counter times it was received and decoded at.
@@ -173,7 +94,7 @@ class Node:
         self.session = zenoh.open(zenoh_config(self.runtime))
         self._token = self.session.liveliness().declare_token(self.keys.liveliness(service))
         self._diag_pub = self.session.declare_publisher(self.keys.diagnostics(service))
-        self._diag_seq = itertools.count(_initial_seq())
+        self._diag_seq = itertools.count(initial_seq())
         self.every(self.runtime.diagnostics_period, self.publish_diagnostics)
 
     # -- streams ---------------------------------------------------------------
@@ -227,8 +148,20 @@ class Node:
         latest_only: bool = False,
         admit: Callable[[Any, Envelope], str | None] | None = None,
     ) -> None:
-        last_seq: dict[str, int] = {}
-        name = _counter_name(stream)
+        name = counter_name(stream)
+        handle = self._handling(name, handler)
+        if latest_only:
+            mailbox = _Mailbox(lambda: self.diagnostics.count(f"skipped/{name}"))
+            self._start_worker(f"{self.service}-{name}", mailbox, handle)
+            deliver: Callable[[Arrival], None] = mailbox.put
+        else:
+            deliver = handle
+        on_sample = self._admission(stream, name, deliver, ordered=ordered, admit=admit)
+        self._entities.append(self._declare_subscriber(key, stream, on_sample))
+
+    def _handling(self, name: str, handler: Handler) -> Callable[[Arrival], None]:
+        """Calls ``handler`` on an admitted sample under the node lock; a failing handler is
+        a rejection, not the node's end."""
 
         def handle(arrival: Arrival) -> None:
             env, received, decoded = arrival
@@ -252,12 +185,20 @@ class Node:
                                    handler_ms=(time.perf_counter() - started) * 1e3,
                                    handler_cpu_ms=(time.thread_time() - cpu) * 1e3)
 
-        if latest_only:
-            mailbox = _Mailbox(lambda: self.diagnostics.count(f"skipped/{name}"))
-            self._start_worker(f"{self.service}-{name}", mailbox, handle)
-            deliver: Callable[[Arrival], None] = mailbox.put
-        else:
-            deliver = handle
+        return handle
+
+    def _admission(
+        self,
+        stream: Stream,
+        name: str,
+        deliver: Callable[[Arrival], None],
+        *,
+        ordered: bool,
+        admit: Callable[[Any, Envelope], str | None] | None,
+    ) -> Callable[[zenoh.Sample], None]:
+        """Decodes, counts and checks every sample (seq order per source with ``ordered``,
+        then ``admit``); passes on the admitted ones to ``deliver``."""
+        last_seq: dict[str, int] = {}
 
         def on_sample(sample: zenoh.Sample) -> None:
             # Every sample is decoded and checked here, so each invalid one is
@@ -285,22 +226,23 @@ class Node:
                 return
             deliver((env, received, time.perf_counter()))
 
+        return on_sample
+
+    def _declare_subscriber(self, key: str, stream: Stream, on_sample: Callable[[zenoh.Sample], None]) -> Any:
         if stream.latched:
-            sub = zext.declare_advanced_subscriber(
+            return zext.declare_advanced_subscriber(
                 self.session,
                 key,
                 on_sample,
                 history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1),
                 recovery=zext.RecoveryConfig(heartbeat=True),
             )
-        else:
-            # Run on Zenoh's receiving thread (zenoh-python's default hands every sample to
-            # a Python thread of its own first: one more wake-up and context switch per
-            # sample and hop, on a machine where each costs). Only decoding, the node's
-            # handlers and non-blocking puts run there, never a query that waits for replies
-            # the same thread would have to receive.
-            sub = self.session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False))
-        self._entities.append(sub)
+        # Run on Zenoh's receiving thread (zenoh-python's default hands every sample to
+        # a Python thread of its own first: one more wake-up and context switch per
+        # sample and hop, on a machine where each costs). Only decoding, the node's
+        # handlers and non-blocking puts run there, never a query that waits for replies
+        # the same thread would have to receive.
+        return self.session.declare_subscriber(key, zenoh.handlers.Callback(on_sample, indirect=False))
 
     def _start_worker(self, name: str, mailbox: "_Mailbox", handle: Callable[[Arrival], None]) -> None:
         def loop() -> None:
