@@ -33,6 +33,39 @@ MAX_STOP_LINE_OFFSET = 10.0  # [m]
 def load_lanelet2(path: Path, params: MapParams) -> MapModel:
     import lanelet2
     import lanelet2.traffic_rules as tr
+
+    lmap, warnings = _read_map(path, params)
+    rules = tr.create(tr.Locations.Germany, tr.Participants.Vehicle)
+    lanes_ll, intact = _passable_lanes(lmap, rules, warnings)
+    if not lanes_ll:
+        raise MapLoadError(f"{path}: no lanelet a vehicle may drive on")
+
+    # A lanelet without a bound crashes lanelet2's RoutingGraph: route over the intact ones only.
+    routable = lmap if len(intact) == len(lmap.laneletLayer) else lanelet2.core.createSubmapFromLanelets(intact)
+    graph = lanelet2.routing.RoutingGraph(
+        routable, rules, [lanelet2.routing.RoutingCostDistance(params.routing.lane_change_cost)]
+    )
+    lanes, centerlines = _lanes(lanes_ll, graph=graph, rules=rules, params=params, warnings=warnings)
+    stops = _stop_lines(lanes_ll, centerlines=centerlines, core=lanelet2.core, warnings=warnings)
+
+    def router(from_lane: str, to_lane: str, lane_changes: bool, _keep_alive=(lmap, routable)) -> list[str] | None:
+        found = graph.shortestPath(lanes_ll[from_lane], lanes_ll[to_lane], 0, lane_changes)
+        return None if found is None else [_lane_id(x) for x in found]
+
+    return MapModel(
+        map_id=_map_id(path),
+        lanes=lanes,
+        stop_lines=list(stops.values()),
+        warnings=warnings,
+        source_format="lanelet2",
+        router=router,
+    )
+
+
+def _read_map(path: Path, params: MapParams):  # -> (lanelet2 map, warnings)
+    """The map projected around the origin (``params.lanelet2_origin`` or the nodes' mean),
+    in Autoware's local coordinates where the file has them; lanelet2's complaints as warnings."""
+    import lanelet2
     from lanelet2.io import Origin
     from lanelet2.projection import UtmProjector
 
@@ -52,8 +85,11 @@ def load_lanelet2(path: Path, params: MapParams) -> MapModel:
             if "local_x" in p.attributes and "local_y" in p.attributes:
                 p.x = float(p.attributes["local_x"])
                 p.y = float(p.attributes["local_y"])
+    return lmap, warnings
 
-    rules = tr.create(tr.Locations.Germany, tr.Participants.Vehicle)
+
+def _passable_lanes(lmap, rules, warnings: list[str]):  # -> (lane id -> lanelet, intact lanelets)
+    """One lane per direction a vehicle may pass, of the lanelets with both bounds."""
     lanes_ll = {}
     computed_centerlines = 0
     intact = []
@@ -70,14 +106,11 @@ def load_lanelet2(path: Path, params: MapParams) -> MapModel:
             computed_centerlines += 1
     if computed_centerlines:
         warnings.append(f"{computed_centerlines} lanelets have no centerline in the file; computed from their bounds")
-    if not lanes_ll:
-        raise MapLoadError(f"{path}: no lanelet a vehicle may drive on")
+    return lanes_ll, intact
 
-    # A lanelet without a bound crashes lanelet2's RoutingGraph: route over the intact ones only.
-    routable = lmap if len(intact) == len(lmap.laneletLayer) else lanelet2.core.createSubmapFromLanelets(intact)
-    graph = lanelet2.routing.RoutingGraph(
-        routable, rules, [lanelet2.routing.RoutingCostDistance(params.routing.lane_change_cost)]
-    )
+
+def _lanes(lanes_ll: dict, *, graph, rules, params: MapParams, warnings: list[str]):
+    """(lane id -> LaneData, lane id -> centerline): relations from the routing graph."""
     lanes: dict[str, LaneData] = {}
     centerlines: dict[str, np.ndarray] = {}
     for lane_id, ll in lanes_ll.items():
@@ -98,11 +131,17 @@ def load_lanelet2(path: Path, params: MapParams) -> MapModel:
             width=_width(ll, center, params),
             is_junction=_in_junction(ll),
         )
+    return lanes, centerlines
 
+
+def _stop_lines(
+    lanes_ll: dict, *, centerlines: dict[str, np.ndarray], core, warnings: list[str]
+) -> dict[str, StopLineData]:
+    """A stop line per lane and regulatory element that makes it give way or stop."""
     stops: dict[str, StopLineData] = {}
     for lane_id, ll in lanes_ll.items():
         for reg in ll.regulatoryElements:
-            found = _stop_of(reg, ll, lanelet2.core)
+            found = _stop_of(reg, ll, core)
             if found is None:
                 continue
             kind, line, row = found
@@ -123,18 +162,7 @@ def load_lanelet2(path: Path, params: MapParams) -> MapModel:
                 source=str(reg.id),
                 right_of_way_lanes=None if row is None else tuple(x for x in row if x in lanes_ll),
             )
-    def router(from_lane: str, to_lane: str, lane_changes: bool, _keep_alive=(lmap, routable)) -> list[str] | None:
-        found = graph.shortestPath(lanes_ll[from_lane], lanes_ll[to_lane], 0, lane_changes)
-        return None if found is None else [_lane_id(x) for x in found]
-
-    return MapModel(
-        map_id=_map_id(path),
-        lanes=lanes,
-        stop_lines=list(stops.values()),
-        warnings=warnings,
-        source_format="lanelet2",
-        router=router,
-    )
+    return stops
 
 
 def _stop_of(reg, ll, core):  # -> (kind, stop line or None, right-of-way lane ids or None) | None

@@ -7,6 +7,7 @@ internal (via) lanes, so a route through a junction reads incoming -> internal -
 """
 
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +30,40 @@ MINOR_STATES = {"s": "stop", "w": "all_way_stop", "m": "yield"}
 KIND_ORDER = ("traffic_light", "stop", "all_way_stop", "yield")
 
 
+@dataclass
+class _Links:
+    """What the lanes' outgoing connections say, per lane id."""
+
+    shapes: dict[str, np.ndarray] = field(default_factory=dict)
+    successors: dict[str, list[str]] = field(default_factory=dict)
+    predecessors: dict[str, list[str]] = field(default_factory=dict)
+    link_kinds: dict[str, set[str]] = field(default_factory=dict)
+    # A main-road lane may give way on one link only (its left turn): the line names those links.
+    minor_links: dict[str, list[str]] = field(default_factory=dict)
+    # The incoming lanes whose links the junction lets go before those minor links.
+    priority_lanes: dict[str, set[str]] = field(default_factory=dict)
+
+
 def load_sumo(path: Path, params: MapParams) -> MapModel:
+    net = _read_net(path)
+    warnings: list[str] = []
+    links = _read_links(net, warnings)
+    if not links.shapes:
+        raise MapLoadError(f"{path}: no lane a passenger car may use")
+    _link_predecessors(links)
+    lanes = _lanes(net, links, params=params, warnings=warnings)
+    stops = _stop_lines(links)
+    junctions = [n for n in net.getNodes() if n.getType() not in ("dead_end",) and n.getIncoming() and n.getOutgoing()]
+    if not junctions:
+        warnings.append(f"{path.name}: network has no junctions: no stop lines, routes never leave their edge")
+    elif not stops:
+        warnings.append(f"{path.name}: no link gives way anywhere (all major, right-before-left or unregulated)")
+    map_id = path.name.removesuffix(".xml").removesuffix(".net")[:128] or "map"
+    return MapModel(map_id=map_id, lanes=lanes, stop_lines=stops, warnings=warnings, source_format="sumo")
+
+
+def _read_net(path: Path):
+    """The network as sumolib reads it, internal lanes included; MapLoadError if it cannot."""
     import sumolib
 
     if not path.is_file():
@@ -39,19 +73,15 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
     except ET.ParseError as exc:
         raise MapLoadError(f"{path} is not valid XML: {exc}") from None
     try:
-        net = sumolib.net.readNet(str(path), withInternal=True)
+        return sumolib.net.readNet(str(path), withInternal=True)
     except Exception as exc:  # sumolib raises whatever its parser meets
         raise MapLoadError(f"{path}: sumolib cannot read it: {type(exc).__name__}: {exc}") from None
 
-    warnings: list[str] = []
-    lanes: dict[str, LaneData] = {}
-    shapes: dict[str, np.ndarray] = {}
-    successors: dict[str, list[str]] = {}
-    link_kinds: dict[str, set[str]] = {}
-    # A main-road lane may give way on one link only (its left turn): the line names those links.
-    minor_links: dict[str, list[str]] = {}
-    # The incoming lanes whose links the junction lets go before those minor links.
-    priority_lanes: dict[str, set[str]] = {}
+
+def _read_links(net, warnings: list[str]) -> _Links:
+    """Shapes of the lanes a passenger car may use, their successors (through via lanes)
+    and, per incoming lane, the kinds of its links that give way."""
+    links = _Links()
     for edge in net.getEdges(withInternal=True):
         if edge.getFunction() in ("walkingarea", "crossing"):
             continue
@@ -62,10 +92,10 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
             if len(shape) < 2 or float(np.sum(np.hypot(*np.diff(shape, axis=0).T))) < 1e-3:
                 warnings.append(f"lane {lane_id}: shape shorter than 1 mm; lane dropped")
                 continue
-            shapes[lane_id] = shape
+            links.shapes[lane_id] = shape
             succ: list[str] = []
             kinds: set[str] = set()
-            links: list[str] = []
+            minor: list[str] = []
             for conn in lane.getOutgoing():
                 via = conn.getViaLaneID()
                 target = via or conn.getToLane().getID()
@@ -73,24 +103,30 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
                     succ.append(target)
                 if conn.getTLSID():
                     kinds.add("traffic_light")
-                    links.append(target)
+                    minor.append(target)
                 elif conn.getState() in MINOR_STATES:
                     kinds.add(MINOR_STATES[conn.getState()])
-                    links.append(target)
-                    priority_lanes.setdefault(lane_id, set()).update(_prohibitor_lanes(conn))
-            successors[lane_id] = succ
+                    minor.append(target)
+                    links.priority_lanes.setdefault(lane_id, set()).update(_prohibitor_lanes(conn))
+            links.successors[lane_id] = succ
             if kinds and edge.getFunction() != "internal":
-                link_kinds[lane_id] = kinds
-                minor_links[lane_id] = links
-    if not shapes:
-        raise MapLoadError(f"{path}: no lane a passenger car may use")
+                links.link_kinds[lane_id] = kinds
+                links.minor_links[lane_id] = minor
+    return links
 
-    predecessors: dict[str, list[str]] = {k: [] for k in shapes}
-    for lane_id, succ in successors.items():
-        successors[lane_id] = [s for s in succ if s in shapes]
-        for s in successors[lane_id]:
-            predecessors[s].append(lane_id)
 
+def _link_predecessors(links: _Links) -> None:
+    """Successors narrowed to the kept lanes, and the predecessors they imply."""
+    links.predecessors = {k: [] for k in links.shapes}
+    for lane_id, succ in links.successors.items():
+        links.successors[lane_id] = [s for s in succ if s in links.shapes]
+        for s in links.successors[lane_id]:
+            links.predecessors[s].append(lane_id)
+
+
+def _lanes(net, links: _Links, *, params: MapParams, warnings: list[str]) -> dict[str, LaneData]:
+    lanes: dict[str, LaneData] = {}
+    shapes = links.shapes
     for edge in net.getEdges(withInternal=True):
         ids = [lane.getID() for lane in edge.getLanes() if lane.getID() in shapes]
         internal = edge.getFunction() == "internal"
@@ -110,20 +146,26 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
             lanes[lane_id] = LaneData(
                 id=lane_id,
                 waypoints=waypoints,
-                successors=tuple(successors[lane_id]),
-                predecessors=tuple(predecessors[lane_id]),
+                successors=tuple(links.successors[lane_id]),
+                predecessors=tuple(links.predecessors[lane_id]),
                 left=left if left in ids else None,
                 right=right if right in ids else None,
                 speed_limit=min(speed, 100.0) if speed > 0 else params.default_speed_limit,
                 width=min(width, 20.0) if width > 0 else params.default_lane_width,
                 is_junction=internal,
             )
+    return lanes
 
+
+def _stop_lines(links: _Links) -> list[StopLineData]:
+    """One line at the end of every incoming lane with a link that gives way."""
     stops = []
-    for lane_id, kinds in link_kinds.items():
+    shapes = links.shapes
+    for lane_id, kinds in links.link_kinds.items():
         kind = next(k for k in KIND_ORDER if k in kinds)
         pose, _ = pose_on_lane(shapes[lane_id], None)
-        links = tuple(s for s in minor_links[lane_id] if s in shapes)
+        yield_links = tuple(s for s in links.minor_links[lane_id] if s in shapes)
+        priority = links.priority_lanes.get(lane_id)
         stops.append(
             StopLineData(
                 id=f"stop:{lane_id}",
@@ -131,22 +173,15 @@ def load_sumo(path: Path, params: MapParams) -> MapModel:
                 pose=pose,
                 kind=kind,
                 source=lane_id,
-                yield_links=None if set(links) == set(successors[lane_id]) else links,
+                yield_links=None if set(yield_links) == set(links.successors[lane_id]) else yield_links,
                 # a traffic light's line has no fixed priority; a line whose junction names no
                 # prohibitor is left unknown rather than "gives way to nobody"
-                right_of_way_lanes=tuple(sorted(priority_lanes[lane_id] & shapes.keys()))
-                if kind != "traffic_light" and priority_lanes.get(lane_id)
+                right_of_way_lanes=tuple(sorted(links.priority_lanes[lane_id] & shapes.keys()))
+                if kind != "traffic_light" and priority
                 else None,
             )
         )
-
-    junctions = [n for n in net.getNodes() if n.getType() not in ("dead_end",) and n.getIncoming() and n.getOutgoing()]
-    if not junctions:
-        warnings.append(f"{path.name}: network has no junctions: no stop lines, routes never leave their edge")
-    elif not stops:
-        warnings.append(f"{path.name}: no link gives way anywhere (all major, right-before-left or unregulated)")
-    map_id = path.name.removesuffix(".xml").removesuffix(".net")[:128] or "map"
-    return MapModel(map_id=map_id, lanes=lanes, stop_lines=stops, warnings=warnings, source_format="sumo")
+    return stops
 
 
 def _prohibitor_lanes(conn) -> set[str]:
