@@ -44,6 +44,46 @@ class FloorResult:
                 for s, v in self.stage_ms.items() if v}
 
 
+class _Probes:
+    """Send and arrival times of the probes, per hop; Zenoh's receiving threads record them."""
+
+    def __init__(self) -> None:
+        self.sent_at: dict[int, float] = {}
+        self.latencies: list[float] = []
+        self.lock = threading.Lock()
+        # probe -> arrival on each hop, the first one its send time
+        self.seen_at: list[dict[int, float]] = [{} for _ in HOPS]
+
+    def on_hop(self, i: int):
+        def record(sample: zenoh.Sample) -> None:
+            arrived = time.perf_counter()
+            probe = int.from_bytes(sample.payload.to_bytes()[:8], "little", signed=True)
+            if probe >= 0:
+                with self.lock:
+                    self.seen_at[i].setdefault(probe, arrived)
+        return record
+
+    def on_back(self, sample: zenoh.Sample) -> None:
+        arrived = time.perf_counter()
+        probe = int.from_bytes(sample.payload.to_bytes()[:8], "little", signed=True)
+        with self.lock:
+            start = self.sent_at.pop(probe, None)
+            if start is not None and probe >= 0:
+                self.latencies.append((arrived - start) * 1e3)
+                self.seen_at[0][probe] = start
+                self.seen_at[-1][probe] = arrived
+
+    def result(self, count: int) -> FloorResult:
+        seen_at = self.seen_at
+        with self.lock:
+            stages = {
+                name: [(seen_at[i + 1][p] - seen_at[i][p]) * 1e3 for p in seen_at[-1]
+                       if p in seen_at[i] and p in seen_at[i + 1]]
+                for i, name in enumerate(STAGE_NAMES)
+            }
+            return FloorResult(latencies_ms=list(self.latencies), sent=count, stage_ms=stages)
+
+
 def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float, vehicle: str = "floor") -> FloorResult:
     """``sizes``: bytes published on each hop, in HOPS order."""
     if len(sizes) != len(HOPS):
@@ -59,58 +99,28 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
         for i in range(len(HOPS) - 1)
     ]
     session = zenoh.open(zenoh_config(RuntimeConfig(connect=[router])))
-    sent_at: dict[int, float] = {}
-    latencies: list[float] = []
-    lock = threading.Lock()
-    # probe -> arrival on each hop, the first one its send time
-    seen_at: list[dict[int, float]] = [{} for _ in HOPS]
-
-    def on_hop(i: int):
-        def record(sample: zenoh.Sample) -> None:
-            arrived = time.perf_counter()
-            probe = int.from_bytes(sample.payload.to_bytes()[:8], "little", signed=True)
-            if probe >= 0:
-                with lock:
-                    seen_at[i].setdefault(probe, arrived)
-        return record
-
-    def on_back(sample: zenoh.Sample) -> None:
-        arrived = time.perf_counter()
-        probe = int.from_bytes(sample.payload.to_bytes()[:8], "little", signed=True)
-        with lock:
-            start = sent_at.pop(probe, None)
-            if start is not None and probe >= 0:
-                latencies.append((arrived - start) * 1e3)
-                seen_at[0][probe] = start
-                seen_at[-1][probe] = arrived
-
+    probes = _Probes()
     # on Zenoh's receiving thread, as the bench listens on the pipeline's hops
-    session.declare_subscriber(hop_keys[-1], zenoh.handlers.Callback(on_back, indirect=False))
+    session.declare_subscriber(hop_keys[-1], zenoh.handlers.Callback(probes.on_back, indirect=False))
     for i in range(1, len(HOPS) - 1):
-        session.declare_subscriber(hop_keys[i], zenoh.handlers.Callback(on_hop(i), indirect=False))
+        session.declare_subscriber(hop_keys[i], zenoh.handlers.Callback(probes.on_hop(i), indirect=False))
     publisher = session.declare_publisher(hop_keys[0], congestion_control=zenoh.CongestionControl.BLOCK)
     filler = bytes(max(sizes[0] - 8, 0))
     try:
         for relay in relays:
             relay.stdout.readline()  # "relay ready"
-        _warm_up(publisher, filler, sent_at, lock)
+        _warm_up(publisher, filler, probes.sent_at, probes.lock)
         period = 1.0 / rate
         count = int(seconds * rate)
         next_at = time.perf_counter()
         for probe in range(count):
-            with lock:
-                sent_at[probe] = time.perf_counter()
+            with probes.lock:
+                probes.sent_at[probe] = time.perf_counter()
             publisher.put(probe.to_bytes(8, "little", signed=True) + filler)
             next_at += period
             time.sleep(max(0.0, next_at - time.perf_counter()))
         time.sleep(0.5)
-        with lock:
-            stages = {
-                name: [(seen_at[i + 1][p] - seen_at[i][p]) * 1e3 for p in seen_at[-1]
-                       if p in seen_at[i] and p in seen_at[i + 1]]
-                for i, name in enumerate(STAGE_NAMES)
-            }
-            return FloorResult(latencies_ms=list(latencies), sent=count, stage_ms=stages)
+        return probes.result(count)
     finally:
         session.close()
         processes.stop(relays)

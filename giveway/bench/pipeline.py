@@ -104,86 +104,108 @@ def source_seq_of(data: bytes) -> int | None:
     return None
 
 
+class _Hops:
+    """What the bench sees of each measured ObjectList: when it was sent, when its answer
+    first showed on each hop, and the largest payload per hop."""
+
+    def __init__(self) -> None:
+        self.sent_at: dict[int, float] = {}  # ObjectList seq -> send time, measured objects only
+        self.arrived_at: dict[int, float] = {}  # source_seq -> first BehaviorState answering it
+        self.seen_at: dict[str, dict[int, float]] = {p: {} for p in ("prediction/objects", "decision/yield")}
+        self.sizes: dict[str, int] = {}
+        self.lock = threading.Lock()
+
+    def on_state(self, state: BehaviorState, env) -> None:
+        arrived = time.perf_counter()
+        if state.source_seq is not None:
+            with self.lock:
+                self.arrived_at.setdefault(state.source_seq, arrived)
+
+    def size_of(self, path):
+        # Raw bytes only: decoding megabytes of predictions here would slow the very
+        # process that times the answers.
+        def record(sample) -> None:
+            arrived = time.perf_counter()
+            data = sample.payload.to_bytes()
+            self.sizes[path] = max(self.sizes.get(path, 0), len(data))
+            if path in self.seen_at:
+                seq = source_seq_of(data)
+                if seq is not None:
+                    with self.lock:
+                        self.seen_at[path].setdefault(seq, arrived)
+        return record
+
+    def latencies_and_stages(self) -> tuple[list[float], dict[str, list[float]]]:
+        """[ms] per answered ObjectList, its round trip; per stage (STAGES), its spans."""
+        sent_at = self.sent_at
+        with self.lock:
+            latencies = [(self.arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in self.arrived_at]
+            times = {"perception/objects": dict(sent_at), **{p: dict(v) for p, v in self.seen_at.items()},
+                     "behavior/state": dict(self.arrived_at)}
+        stages = {name: [(times[b][s] - times[a][s]) * 1e3 for s in sent_at if s in times[a] and s in times[b]]
+                  for name, a, b in STAGES}
+        return latencies, stages
+
+
 def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, warmup: float = 3.0) -> RunResult:
     scene = SyntheticScene(n_agents)
     node = Node("bench", RuntimeConfig(connect=[stack.endpoint]))
     lanes, stop_lines = scene.map_messages()
     pubs = {p: node.publisher(p) for p in ("map/lanes", "map/stop_lines", "ego/route", "ego/state",
                                             "perception/objects")}
-    sent_at: dict[int, float] = {}  # ObjectList seq -> send time, measured objects only
-    arrived_at: dict[int, float] = {}  # source_seq -> first BehaviorState answering it
-    seen_at: dict[str, dict[int, float]] = {p: {} for p in ("prediction/objects", "decision/yield")}
-    sizes: dict[str, int] = {}
-    lock = threading.Lock()
-
-    def on_state(state: BehaviorState, env) -> None:
-        arrived = time.perf_counter()
-        if state.source_seq is not None:
-            with lock:
-                arrived_at.setdefault(state.source_seq, arrived)
-
-    def size_of(path):
-        # Raw bytes only: decoding megabytes of predictions here would slow the very
-        # process that times the answers.
-        def record(sample) -> None:
-            arrived = time.perf_counter()
-            data = sample.payload.to_bytes()
-            sizes[path] = max(sizes.get(path, 0), len(data))
-            if path in seen_at:
-                seq = source_seq_of(data)
-                if seq is not None:
-                    with lock:
-                        seen_at[path].setdefault(seq, arrived)
-        return record
-
-    node.subscribe("behavior/state", on_state, ordered=False)
+    hops = _Hops()
+    node.subscribe("behavior/state", hops.on_state, ordered=False)
     # on Zenoh's receiving thread, as the services' Node subscribes and the floor listens
     raw_subs = [node.session.declare_subscriber(node.keys.stream(p),
-                                                zenoh.handlers.Callback(size_of(p), indirect=False))
+                                                zenoh.handlers.Callback(hops.size_of(p), indirect=False))
                 for p in ("prediction/objects", "decision/yield", "behavior/state")]
     try:
         pubs["map/lanes"].put(lanes)
         pubs["map/stop_lines"].put(stop_lines)
         pubs["ego/route"].put(scene.route(0.0))
-        period = 1.0 / rate
         total = int((warmup + seconds) * rate)
         first_measured = int(warmup * rate)
-        rss: list[dict[str, float]] = []
-        next_at = time.perf_counter()
-        work_at_start: dict[str, tuple[float, int]] = {}
-        for k in range(total):
-            stamp = k * period
-            objects = scene.objects(stamp)
-            if k == 0:
-                sizes["perception/objects"] = len(encode(objects, seq=0, source="bench"))
-            pubs["ego/state"].put(scene.ego(stamp))
-            started = time.perf_counter()
-            seq = pubs["perception/objects"].put(objects)
-            if k == first_measured:
-                work_at_start = _work(stack)
-            if k >= first_measured:
-                sent_at[seq] = started
-            if k % max(int(rate), 1) == 0:
-                rss.append(stack.rss_mb())
-            next_at += period
-            time.sleep(max(0.0, next_at - time.perf_counter()))
+        rss, work_at_start = _drive(stack, scene, pubs, hops, rate=rate, total=total, first_measured=first_measured)
         time.sleep(1.0)
         work = {name: (cpu - work_at_start[name][0], switches - work_at_start[name][1])
                 for name, (cpu, switches) in _work(stack).items() if name in work_at_start}
         cycles = max(total - first_measured, 1)
         for sub in raw_subs:
             sub.undeclare()
-        with lock:
-            latencies = [(arrived_at[s] - t) * 1e3 for s, t in sent_at.items() if s in arrived_at]
-            times = {"perception/objects": dict(sent_at), **{p: dict(v) for p, v in seen_at.items()},
-                     "behavior/state": dict(arrived_at)}
-        stages = {name: [(times[b][s] - times[a][s]) * 1e3 for s in sent_at if s in times[a] and s in times[b]]
-                  for name, a, b in STAGES}
-        return RunResult(latencies, len(sent_at), sizes, rss, stack.rss_mb("VmHWM"), stages,
+        latencies, stages = hops.latencies_and_stages()
+        return RunResult(latencies, len(hops.sent_at), hops.sizes, rss, stack.rss_mb("VmHWM"), stages,
                          {name: cpu * 1e3 / cycles for name, (cpu, _) in work.items()},
                          {name: switches / cycles for name, (_, switches) in work.items()})
     finally:
         node.close()
+
+
+def _drive(stack: Stack, scene: SyntheticScene, pubs: dict, hops: _Hops, *, rate: float, total: int,
+           first_measured: int) -> tuple[list[dict[str, float]], dict[str, tuple[float, int]]]:
+    """Publish ego's state and the objects ``total`` times at ``rate``, timing those from
+    ``first_measured`` on; returns the services' memory once a second and their work so far
+    when the measured cycles began."""
+    period = 1.0 / rate
+    rss: list[dict[str, float]] = []
+    next_at = time.perf_counter()
+    work_at_start: dict[str, tuple[float, int]] = {}
+    for k in range(total):
+        stamp = k * period
+        objects = scene.objects(stamp)
+        if k == 0:
+            hops.sizes["perception/objects"] = len(encode(objects, seq=0, source="bench"))
+        pubs["ego/state"].put(scene.ego(stamp))
+        started = time.perf_counter()
+        seq = pubs["perception/objects"].put(objects)
+        if k == first_measured:
+            work_at_start = _work(stack)
+        if k >= first_measured:
+            hops.sent_at[seq] = started
+        if k % max(int(rate), 1) == 0:
+            rss.append(stack.rss_mb())
+        next_at += period
+        time.sleep(max(0.0, next_at - time.perf_counter()))
+    return rss, work_at_start
 
 
 def _work(stack: Stack) -> dict[str, tuple[float, int]]:
