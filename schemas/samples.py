@@ -45,16 +45,11 @@ def versioned_samples() -> dict[tuple[str, int], BaseModel]:
 
 def _v1_samples() -> dict[str, BaseModel]:
     car = v1.TrackedObject(track_id=7, x=40.0, y=-3.5, yaw=1.5708, v=8.3, width=1.8, length=4.5, object_class="car")
-    mode = v1.Mode(
-        kind="forward",
-        probability=1.0,
-        lane_ids=["in_north", "ring_2"],
-        trajectory=[(0.0, 40.0, -3.5, 1.5708, 8.3), (0.5, 40.0, 0.65, 1.5708, 8.3), (1.0, 40.0, 4.8, 1.5708, 8.3)],
-    )
-    verdict = v1.AgentVerdict(
-        track_id=7, verdict="collision", lateral_offset=-12.0, heading_difference=1.57, mode_index=0,
-        mode_kind="forward", probability=1.0, ttc=0.8, lateral_gap=0.4, longitudinal_gap=1.2, conflict_arc_length=31.0,
-    )
+    return {**_v1_map(), **_v1_ego(), **_v1_stages(car), **_v1_service_messages()}
+
+
+def _v1_map() -> dict[str, BaseModel]:
+    """The map's latched streams."""
     return {
         "MapLanes": v1.MapLanes(
             map_id="sample",
@@ -71,6 +66,12 @@ def _v1_samples() -> dict[str, BaseModel]:
             stop_lines=[v1.StopLine(id="stop:a", lane="a", pose=v1.Pose(x=20.0, y=0.0, yaw=0.0), kind="yield",
                                     source="45236", right_of_way_lanes=["c"])],
         ),
+    }
+
+
+def _v1_ego() -> dict[str, BaseModel]:
+    """Ego's state and route."""
+    return {
         "EgoState": v1.EgoState(
             stamp=12.5, pose=v1.Pose(x=3.0, y=0.0, yaw=0.0), speed=6.0, acceleration=-0.5,
             dimensions=v1.Dimensions(length=4.8, width=1.9, height=1.6),
@@ -81,6 +82,22 @@ def _v1_samples() -> dict[str, BaseModel]:
             lane_ids=["a", "a", "a", "a", "a"],
             arc_length=[0.0, 5.0, 10.0, 15.0, 20.0],
         ),
+    }
+
+
+def _v1_stages(car: v1.TrackedObject) -> dict[str, BaseModel]:
+    """What each stage of the pipeline publishes about ``car``."""
+    mode = v1.Mode(
+        kind="forward",
+        probability=1.0,
+        lane_ids=["in_north", "ring_2"],
+        trajectory=[(0.0, 40.0, -3.5, 1.5708, 8.3), (0.5, 40.0, 0.65, 1.5708, 8.3), (1.0, 40.0, 4.8, 1.5708, 8.3)],
+    )
+    verdict = v1.AgentVerdict(
+        track_id=7, verdict="collision", lateral_offset=-12.0, heading_difference=1.57, mode_index=0,
+        mode_kind="forward", probability=1.0, ttc=0.8, lateral_gap=0.4, longitudinal_gap=1.2, conflict_arc_length=31.0,
+    )
+    return {
         "ObjectList": v1.ObjectList(stamp=12.5, objects=[car]),
         "PredictedObjects": v1.PredictedObjects(
             stamp=12.5, source_stamp=12.5, source_seq=41,
@@ -96,6 +113,12 @@ def _v1_samples() -> dict[str, BaseModel]:
             stamp=12.5, state="YieldStop", target_speed=4.2, stop_distance=17.0, deceleration=1.1, since=12.1,
             reason="yield to 7 (ttc 0.8 s)", source_stamp=12.5, source_seq=41,
         ),
+    }
+
+
+def _v1_service_messages() -> dict[str, BaseModel]:
+    """Diagnostics and the map's queries."""
+    return {
         "Diagnostics": v1.Diagnostics(
             stamp=1700000000.0, service="prediction", counters={"received/perception/objects": 10},
             rejections=[

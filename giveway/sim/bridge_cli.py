@@ -61,14 +61,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     with tempfile.TemporaryDirectory(prefix="giveway-bridge-") as tmp:
         workdir = Path(args.workdir or tmp)
-        seed = args.seed * 1000 + args.episode
         try:
-            if args.net:
-                if not args.routes:
-                    raise ValueError("--net needs --routes")
-                sc = scenarios.from_files(args.net, args.routes, args.ego, workdir, seed)
-            else:
-                sc = scenarios.build(args.scenario, workdir, seed)
+            sc = _scenario(args, workdir)
         except (KeyError, ValueError, FileNotFoundError, RuntimeError) as exc:
             print(f"giveway bridge: {exc}", file=sys.stderr)
             return 2
@@ -79,15 +73,7 @@ def run(args: argparse.Namespace) -> int:
         episodes: list[Episode] = []
         stamp_base = 0.0  # a baseline policy drives ego without a pipeline: no time to follow
         if args.policy == "giveway":
-            from giveway.sim.pipeline import PipelineLink
-
-            printer = decision_printer(
-                emit, lambda: episodes[0] if episodes else None
-            )
-            link = PipelineLink(
-                runtime_from_args(args), on_decision=None if args.quiet else printer
-            )
-            stamp_base = stamp_base_after(link.pipeline_time(PIPELINE_TIME_WAIT_S), params.bridge.stamp_gap)
+            link, stamp_base = _pipeline_link(args, params, emit, lambda: episodes[0] if episodes else None)
         try:
             episodes.append(
                 Episode(
@@ -118,6 +104,26 @@ def run(args: argparse.Namespace) -> int:
             json.dumps({"success": result.success, "verdict": result.verdict()}, indent=2)
         )
     return 0
+
+
+def _scenario(args: argparse.Namespace, workdir: Path) -> scenarios.Scenario:
+    """The episode's scenario: a suite one, or the network and routes given."""
+    seed = args.seed * 1000 + args.episode
+    if args.net:
+        if not args.routes:
+            raise ValueError("--net needs --routes")
+        return scenarios.from_files(args.net, args.routes, args.ego, workdir, seed)
+    return scenarios.build(args.scenario, workdir, seed)
+
+
+def _pipeline_link(args: argparse.Namespace, params, emit, episode):
+    """(the link to the pipeline on the bus, where this run's pipeline time starts); it
+    prints the decisions unless ``--quiet`` (``episode()``: the running Episode)."""
+    from giveway.sim.pipeline import PipelineLink
+
+    printer = decision_printer(emit, episode)
+    link = PipelineLink(runtime_from_args(args), on_decision=None if args.quiet else printer)
+    return link, stamp_base_after(link.pipeline_time(PIPELINE_TIME_WAIT_S), params.bridge.stamp_gap)
 
 
 def stamp_base_after(pipeline_time: float | None, gap: float) -> float:

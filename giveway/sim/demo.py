@@ -42,7 +42,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from giveway.sim.pipeline import PipelineLink
     from giveway.sim.plot import birdseye
 
     params = sim_params.load()
@@ -59,53 +58,19 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {sc.name} episode {sc.episode_seed}: priority flow {sc.density} veh/h, "
             f"ego departs at {sc.ego_depart:.1f} s"
         )
-        with Stack(logs) as stack, contextlib.ExitStack() as files:
+        with Stack(logs) as stack:
             endpoint = stack.start(sc.net)
             emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")
-            episodes: list[Episode] = []
-            printer = decision_printer(
-                emit, lambda: episodes[0] if episodes else None
-            )
-            if args.record:
-                record = files.enter_context(Path(args.record).open("w"))
-                on_decision = _recording(printer, record, lambda: episodes[0] if episodes else None)
-            else:
-                on_decision = printer
-            link = PipelineLink(RuntimeConfig(connect=[endpoint]), on_decision=on_decision)
-            trace = Trace()
-            try:
-                episodes.append(
-                    Episode(
-                        sc,
-                        "giveway",
-                        params,
-                        work,
-                        link=link,
-                        noise=args.noise,
-                        on_event=emit,
-                        trace=trace,
-                        health=stack.dead,
-                    )
-                )
-                result = episodes[0].run()
-            except RuntimeError as exc:
-                emit(f"giveway demo: {exc}")
-                for name in ("prediction", "decider", "fsm", "map"):
-                    log = logs / f"{name}.log"
-                    if log.is_file() and any(name in d for d in stack.dead()):
-                        emit(
-                            f"--- last lines of {log} ---\n"
-                            + "\n".join(log.read_text().splitlines()[-8:])
-                        )
+            ran = _run_episode(sc, params, stack=stack, endpoint=endpoint, work=work, args=args, emit=emit)
+            if ran is None:
                 return 1
-            finally:
-                link.close()
+            episode, result, trace = ran
             dead = stack.dead()
         if dead:
             emit(f"warning: these processes died during the episode: {', '.join(dead)}")
         png = birdseye(sc.net, trace, result, Path(args.png))
     emit(verdict_line(result))
-    waits = sorted(episodes[0].answer_wall) if episodes else []
+    waits = sorted(episode.answer_wall)
     if waits:
         emit(
             f"pipeline round trip per step: median {1000 * waits[len(waits) // 2]:.1f} ms, "
@@ -113,6 +78,58 @@ def run(args: argparse.Namespace) -> int:
         )
     emit(f"bird's-eye plot: {png.resolve()}  ({time.monotonic() - started:.1f} s in all)")
     return 0 if not dead else 1
+
+
+def _run_episode(sc, params, *, stack: Stack, endpoint: str, work: Path, args: argparse.Namespace, emit):
+    """The giveway episode against the stack's pipeline, printing its decisions (and recording
+    them with ``--record``): (episode, result, trace), or None once it said why it failed."""
+    from giveway.sim.pipeline import PipelineLink
+
+    episodes: list[Episode] = []
+    printer = decision_printer(
+        emit, lambda: episodes[0] if episodes else None
+    )
+    with contextlib.ExitStack() as files:
+        if args.record:
+            record = files.enter_context(Path(args.record).open("w"))
+            on_decision = _recording(printer, record, lambda: episodes[0] if episodes else None)
+        else:
+            on_decision = printer
+        link = PipelineLink(RuntimeConfig(connect=[endpoint]), on_decision=on_decision)
+        trace = Trace()
+        try:
+            episodes.append(
+                Episode(
+                    sc,
+                    "giveway",
+                    params,
+                    work,
+                    link=link,
+                    noise=args.noise,
+                    on_event=emit,
+                    trace=trace,
+                    health=stack.dead,
+                )
+            )
+            result = episodes[0].run()
+        except RuntimeError as exc:
+            emit(f"giveway demo: {exc}")
+            _show_dead_logs(stack, emit)
+            return None
+        finally:
+            link.close()
+    return episodes[0], result, trace
+
+
+def _show_dead_logs(stack: Stack, emit) -> None:
+    """The last lines of the log of every service that died."""
+    for name in ("prediction", "decider", "fsm", "map"):
+        log = stack.logdir / f"{name}.log"
+        if log.is_file() and any(name in d for d in stack.dead()):
+            emit(
+                f"--- last lines of {log} ---\n"
+                + "\n".join(log.read_text().splitlines()[-8:])
+            )
 
 
 def _recording(printer, record, episode):

@@ -82,27 +82,35 @@ def summarize(results: list[Result]) -> dict[str, Any]:
     return out
 
 
+REPORT_COLUMNS = [
+    "episodes",
+    "success_ratio",
+    "collisions",
+    "conflicts",
+    "disturbances",
+    "deadlocks",
+    "unnecessary_stops",
+    "mean_time_through_s",
+]
+
+
 def report(summary: dict[str, Any], outdir: Path) -> Path:
     """Markdown table per scenario and policy, plus a success and time-through bar chart."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     outdir.mkdir(parents=True, exist_ok=True)
     policies = summary["policies"]
     scen = list(dict.fromkeys(s for p in policies.values() for s in p["per_scenario"]))
-    cols = [
-        "episodes",
-        "success_ratio",
-        "collisions",
-        "conflicts",
-        "disturbances",
-        "deadlocks",
-        "unnecessary_stops",
-        "mean_time_through_s",
-    ]
-    lines = ["# giveway eval report", ""]
+    lines = ["# giveway eval report", "", *_report_tables(policies, scen)]
+    _report_chart(policies, scen, outdir / "eval.png")
+    lines.append("![success and time through](eval.png)")
+    path = outdir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _report_tables(policies: dict[str, Any], scen: list[str]) -> list[str]:
+    """One Markdown table per scenario and one for all, a row per policy."""
+    cols = REPORT_COLUMNS
+    lines: list[str] = []
     for s in [*scen, "all"]:
         lines += [
             f"## {s}",
@@ -117,6 +125,16 @@ def report(summary: dict[str, Any], outdir: Path) -> Path:
             cells = [f"{row[c]:.3f}" if isinstance(row[c], float) else str(row[c]) for c in cols]
             lines.append(f"| {name} | " + " | ".join(cells) + " |")
         lines.append("")
+    return lines
+
+
+def _report_chart(policies: dict[str, Any], scen: list[str], png: Path) -> None:
+    """Success ratio and mean time through per scenario, a bar per policy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     width = 0.8 / max(1, len(policies))
     for i, (name, p) in enumerate(policies.items()):
@@ -138,9 +156,5 @@ def report(summary: dict[str, Any], outdir: Path) -> Path:
         ax.set_title(title)
     axes[0].legend()
     fig.tight_layout()
-    fig.savefig(outdir / "eval.png")
+    fig.savefig(png)
     plt.close(fig)
-    lines.append("![success and time through](eval.png)")
-    path = outdir / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
