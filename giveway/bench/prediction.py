@@ -63,7 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _time(
-    predictors: tuple[Predictor, ...], lists: list, warmup: int, block: int, repeats: int = 1
+    predictors: tuple[Predictor, ...], lists: list, *, warmup: int, block: int, repeats: int = 1
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per predictor, wall-clock and thread CPU milliseconds per timed cycle, one row per
     repeat: (repeats, cycles). CPU time tells a busy machine from a slow core (other
@@ -124,7 +124,9 @@ def run(args: argparse.Namespace) -> int:
         core = Predictor(params, build_graph(lanes, None, params))
         ref = ReferencePredictor(params, build_graph(lanes, None, params))
         stalls = measure_stalls(args.stall_seconds)
-        (core_ms, core_cpu), (ref_ms, ref_cpu) = _time((core, ref), lists, args.warmup, args.block, args.repeats)
+        (core_ms, core_cpu), (ref_ms, ref_cpu) = _time(
+            (core, ref), lists, warmup=args.warmup, block=args.block, repeats=args.repeats
+        )
         modes = sum(len(a.modes) for a in core.step(lists[-1].objects, lists[-1].stamp + 1000.1).agents)
         row = {
             "core_ms": _stats(core_ms),
