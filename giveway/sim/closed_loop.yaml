@@ -2,11 +2,13 @@
 # entry reaches its service as `--set KEY=VALUE`, after the service's own YAML, in this order.
 # Loaded and checked by giveway/sim/closed_loop.py.
 #
-# The FSM's defaults suit a 30 km/h yield area and no v1 stream carries lane limits to it;
-# the scenarios are 50 km/h (and faster) roads, and the bridge caps ego at each lane's limit,
-# so in the closed loop ego cruises at the urban limit with a brisker acceleration (ISO 15622's
-# 2 m/s², below the ego vehicle type's 2.6), as SUMO's own driver does; the decider's model of
-# ego's time costs gets the same figures.
+# vehicle: ego's capabilities in the closed loop, given as `--set vehicle.KEY=VALUE` to every
+# service that plans with them (giveway/runtime/vehicle.yaml has the defaults). Those defaults
+# suit a 30 km/h yield area and no v1 stream carries lane limits to the FSM; the scenarios are
+# 50 km/h (and faster) roads, and the bridge caps ego at each lane's limit, so in the closed
+# loop ego cruises at the urban limit with a brisker acceleration (ISO 15622's 2 m/s², below
+# the ego vehicle type's 2.6), as SUMO's own driver does; the decider's model of ego's time
+# costs gets the same figures.
 #
 # In the closed loop the EgoState of every step does come, so the decider and the FSM wait
 # for it as long as it takes (up to 1 s, not 0.1 s): on an overloaded machine (two
@@ -22,15 +24,14 @@
 # are set to lockstep_watchdog, above the bridge's lockstep_timeout (sim.yaml), which brakes
 # ego on an unanswered step and counts it stale instead.
 lockstep_watchdog: &lockstep_watchdog 10.0  # [s]
+vehicle:
+  max_speed: 13.89   # [m/s]
+  max_accel: 2.0     # [m/s²]
 services:
   fsm:
-    cruise_speed: 13.89
-    max_accel: 2.0
     ego_sync_timeout: 1.0
     decision_timeout: *lockstep_watchdog
     ego_timeout: *lockstep_watchdog
   decider:
-    ego_max_speed: 13.89
-    ego_acceleration: 2.0
     ego_sync_timeout: 1.0
     prediction_timeout: *lockstep_watchdog

@@ -292,6 +292,7 @@ def test_the_closed_loops_settings_refuse_an_unknown_service_or_key(tmp_path: Pa
         ("lockstep_watchdog: 10.0\nservices: {router: {x: 1}}\n", "router"),
         ("lockstep_watchdg: 10.0\nservices: {}\n", "lockstep_watchdg"),
         ("lockstep_watchdog: 10.0\nservices: {fsm: {cruise_speed: [1]}}\n", "cruise_speed"),
+        ("vehicle: {max_sped: 10.0}\n", "max_sped"),
     ):
         bad = tmp_path / "bad.yaml"
         bad.write_text(text)
