@@ -8,9 +8,9 @@ from giveway.runtime.params import load_params
 from giveway.schemas import v1
 from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_PARAMS
 from giveway.services.fsm.params import FsmParams
-from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import DEFAULT_PARAMS as PREDICTION_PARAMS
 from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_PARAMS
 from giveway.services.yield_decider.params import DeciderParams
 

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from giveway.bench.stalls import measure_stalls
-from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.reference import ReferencePredictor
 from giveway.services.prediction.synthetic import GridTraffic, grid_map
 

@@ -14,6 +14,7 @@ from giveway.geometry import arc_lengths, project, wrap_angle
 from giveway.schemas.v1 import MapLanes, StopLines
 
 Array = NDArray[np.float64]
+HypKey = tuple[str, tuple[int, ...]]  # a hypothesis' identity across cycles: (kind, lanes)
 
 
 def _clip(a, lo, hi):
@@ -79,7 +80,7 @@ class Hypothesis:
     # segment leaving the point (unwrapped, so it interpolates), target speed [m/s] there
     stop_s: float  # [m] where a stop mode halts (inf otherwise)
     lane_ids: tuple[str, ...]
-    key: tuple[str, tuple[int, ...]]  # identity across cycles: (kind, lanes)
+    key: HypKey  # identity across cycles: (kind, lanes)
 
     @property
     def length(self) -> float:
@@ -133,7 +134,7 @@ class LaneGraph:
         self._build_segments()
         self._build_grid()
         self._seq_cache: dict[tuple[int, int], tuple[Hypothesis, ...]] = {}
-        self._hyp_cache: dict[tuple[str, tuple[int, ...]], Hypothesis] = {}
+        self._hyp_cache: dict[HypKey, Hypothesis] = {}
         self._branch_dyaw = np.array([self._heading_change(i) for i in range(len(self.ids))])
         # A connector entered at a split keeps the split's kind: inside a junction the turn
         # lane still reads as the turn (lanes that split again are judged at their own split).

@@ -5,8 +5,8 @@ import time
 from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import MapLanes, ObjectList, StopLines
-from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.wire import to_message, to_v1_message
 
 SERVICE = "prediction"

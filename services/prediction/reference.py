@@ -19,15 +19,11 @@ from contextlib import contextmanager
 import numpy as np
 from filterpy.monte_carlo import resampling
 
-from giveway.services.prediction.core import (
-    POSE_WINDOW,
-    Draws,
-    FilterInput,
-    FilterOutput,
-    PathBatch,
-    Predictor,
-)
 from giveway.services.prediction.lanes import Association
+from giveway.services.prediction.particle_filter import Draws, FilterInput, FilterOutput
+from giveway.services.prediction.path_tables import PathBatch
+from giveway.services.prediction.pose_fit import POSE_WINDOW
+from giveway.services.prediction.predictor import Predictor
 
 
 @contextmanager

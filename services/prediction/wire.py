@@ -16,7 +16,7 @@ from pydantic import BaseModel
 from giveway.schemas import v1, v2
 from giveway.schemas.v1 import TrackedObject
 from giveway.schemas.v1.common import MAX_AGENTS, MAX_MODES, MAX_TRAJECTORY_POINTS
-from giveway.services.prediction.core import CycleResult
+from giveway.services.prediction.results import CycleResult
 
 _KINDS = frozenset(get_args(v1.ModeKind))
 _V2_KINDS = frozenset(get_args(v2.ModeKind))

@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from giveway.services.prediction.core import PathTables, profile_segments, profiled_motion
 from giveway.services.prediction.lanes import Hypothesis
+from giveway.services.prediction.motion import profiled_motion
+from giveway.services.prediction.path_tables import PathTables, profile_segments
 from giveway.services.prediction.reference import _profile, _profiled
 
 DECEL = 2.0

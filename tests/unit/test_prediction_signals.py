@@ -5,8 +5,8 @@ import pytest
 
 from giveway.geometry import point_at
 from giveway.schemas.v1 import TrackedObject
-from giveway.services.prediction.core import Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.signals import SignalEvidence
 from giveway.services.prediction.synthetic import t_junction
 

@@ -6,8 +6,9 @@ import pytest
 from pydantic import ValidationError
 
 from giveway.schemas import decode, encode, v1, v2
-from giveway.services.prediction.core import ModePrediction, Predictor, build_graph
 from giveway.services.prediction.params import PredictionParams
+from giveway.services.prediction.predictor import Predictor, build_graph
+from giveway.services.prediction.results import ModePrediction
 from giveway.services.prediction.synthetic import GridTraffic, grid_map
 from giveway.services.prediction.wire import to_message, to_v1_message
 
