@@ -26,7 +26,7 @@ from giveway.bench.stalls import measure_stalls
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.reference import ReferencePredictor
-from giveway.services.prediction.synthetic import GridTraffic, grid_map
+from giveway.testing.prediction_scenes import GridTraffic, grid_map
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

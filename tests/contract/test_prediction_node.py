@@ -12,7 +12,7 @@ from giveway.schemas import STREAMS, encode, v1
 from giveway.schemas.v1 import ObjectList, TrackedObject
 from giveway.schemas.v1.common import MAX_AGENTS
 from giveway.schemas.v2 import PredictedObjects
-from giveway.services.prediction.synthetic import stop_lines_at, t_junction
+from giveway.testing.prediction_scenes import stop_lines_at, t_junction
 
 
 class Harness:

@@ -10,8 +10,8 @@ from giveway.schemas.v1 import TrackedObject
 from giveway.schemas.v2 import PredictedObjects
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
-from giveway.services.prediction.synthetic import roundabout, stop_lines_at, t_junction
 from giveway.services.prediction.wire import to_message
+from giveway.testing.prediction_scenes import roundabout, stop_lines_at, t_junction
 
 DT = 0.1
 
@@ -320,7 +320,7 @@ def test_malformed_agents_are_rejected_with_a_reason():
 
 
 def test_many_branches_are_capped_at_max_modes():
-    from giveway.services.prediction.synthetic import grid_map
+    from giveway.testing.prediction_scenes import grid_map
 
     lanes = grid_map(4, spacing=60.0)
     params = PredictionParams(horizon=20.0, max_modes=5)

@@ -8,7 +8,7 @@ from giveway.schemas.v1 import TrackedObject
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.reference import ReferencePredictor
-from giveway.services.prediction.synthetic import GridTraffic, grid_map, stop_lines_at, t_junction
+from giveway.testing.prediction_scenes import GridTraffic, grid_map, stop_lines_at, t_junction
 
 
 def test_core_matches_reference_loop():

@@ -8,7 +8,7 @@ from giveway.schemas.v1 import TrackedObject
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.signals import SignalEvidence
-from giveway.services.prediction.synthetic import t_junction
+from giveway.testing.prediction_scenes import t_junction
 
 DT = 0.1
 SPLIT = 140.0  # [m] where A ends and the T-junction's straight and right lanes begin

@@ -9,8 +9,8 @@ from giveway.schemas import decode, encode, v1, v2
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.results import ModePrediction
-from giveway.services.prediction.synthetic import GridTraffic, grid_map
 from giveway.services.prediction.wire import to_message, to_v1_message
+from giveway.testing.prediction_scenes import GridTraffic, grid_map
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Maps and traffic built in code, for the benchmark and the tests (no map service needed)."""
+"""Maps and traffic built in code for the prediction tests and benchmark (no map service needed)."""
 
 import hashlib
 
