@@ -108,27 +108,35 @@ def _checked_message(
         if abs(total - 1.0) > 1e-3:
             return None
         predicted.append(_built(v2.PredictedObject, {"object": obj, "lane_ids": lane_ids, "modes": modes}))
-    if trajectories:
-        if not {t.dtype.kind for t in trajectories} <= {"f", "i", "u"}:
-            return None
-        points = np.concatenate(trajectories, dtype=_F8)
-        lengths = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))
-        ends = np.cumsum(lengths)
-        starts = ends - lengths
-        t = points[:, 0]
-        backwards = t[1:] < t[:-1]
-        backwards[starts[1:] - 1] = False  # a trajectory starts anew
-        if not (np.isfinite(points).all() and (t[starts] >= 0.0).all() and not backwards.any()):
-            return None
-        # One read-only buffer: each mode's trajectory is a view of its rows (v2's read-only
-        # (n, 5) float64 array), shared with nobody who could change it.
-        points.flags.writeable = False
-        for fields, a, b in zip(mode_fields, starts.tolist(), ends.tolist(), strict=True):
-            fields["trajectory"] = points[a:b]
+    if trajectories and not _put_trajectories(trajectories, mode_fields):
+        return None
     return _built(
         v2.PredictedObjects,
         {"stamp": float(stamp), "source_stamp": float(stamp), "source_seq": source_seq, "objects": predicted},
     )
+
+
+def _put_trajectories(trajectories: list[np.ndarray], mode_fields: list[dict[str, Any]]) -> bool:
+    """Each mode's (n, 5) trajectory into its fields, as float64 rows of one read-only buffer,
+    if all points are numeric and finite, with t >= 0 and non-decreasing in each (False if
+    not, and nothing is put)."""
+    if not {t.dtype.kind for t in trajectories} <= {"f", "i", "u"}:
+        return False
+    points = np.concatenate(trajectories, dtype=_F8)
+    lengths = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))
+    ends = np.cumsum(lengths)
+    starts = ends - lengths
+    t = points[:, 0]
+    backwards = t[1:] < t[:-1]
+    backwards[starts[1:] - 1] = False  # a trajectory starts anew
+    if not (np.isfinite(points).all() and (t[starts] >= 0.0).all() and not backwards.any()):
+        return False
+    # One read-only buffer: each mode's trajectory is a view of its rows (v2's read-only
+    # (n, 5) float64 array), shared with nobody who could change it.
+    points.flags.writeable = False
+    for fields, a, b in zip(mode_fields, starts.tolist(), ends.tolist(), strict=True):
+        fields["trajectory"] = points[a:b]
+    return True
 
 
 def _validated_message(
