@@ -44,7 +44,7 @@ def _imports(path: Path) -> set[str]:
 
 def test_services_never_import_each_other_nor_the_layers_above():
     services = [p.name for p in (REPO / "services").iterdir() if (p / "__init__.py").exists()]
-    above = ("giveway.sim", "giveway.launcher", "giveway.bench", "giveway.cli")
+    above = ("giveway.sim", "giveway.launcher", "giveway.bench", "giveway.testing", "giveway.cli")
     for svc in services:
         for path in (REPO / "services" / svc).rglob("*.py"):
             for name in _imports(path):
