@@ -11,7 +11,7 @@ stop line or, without one, with a comfortable stop.
 import time
 
 from giveway.runtime import Node, RuntimeConfig
-from giveway.runtime.history import StampHistory
+from giveway.runtime.sync import Parking, PipelineTime, StampHistory
 from giveway.schemas import Envelope
 from giveway.schemas.v1 import BehaviorState, EgoState, YieldDecision
 from giveway.services.fsm.core import Decision, FsmState, Inputs, Leader, Outputs, transition
@@ -79,14 +79,13 @@ class FsmNode:
         self.egos: StampHistory[EgoState] = StampHistory(EGO_HISTORY)
         self.decision_at: float | None = None  # monotonic arrival of the last decision
         self.started_at = time.monotonic()
-        self.input_at = self.started_at  # monotonic arrival of the input behind pipeline_now
-        self.pipeline_now = 0.0
-        # the time decisions are stepped at: their own stamps, never earlier than the last
-        # one's. EgoState moves pipeline_now too, and with perception latency the EgoState of
-        # the next instant may or may not be in before a decision: stepping at pipeline_now
-        # made the machine's timers depend on which came first.
-        self.decision_now = -float("inf")
-        self.parked: YieldDecision | None = None  # a decision waiting for its EgoState
+        # Decisions are stepped at their own stamps (PipelineTime.step_at), never earlier
+        # than the last one's. EgoState moves pipeline time too, and with perception latency
+        # the EgoState of the next instant may or may not be in before a decision: stepping
+        # at pipeline time made the machine's timers depend on which came first.
+        self.time = PipelineTime(params.restart_gap, arrived_at=self.started_at)
+        # a decision waiting for its EgoState
+        self.parking: Parking[YieldDecision] = Parking(self.egos, params.ego_timeout)
         self._pub = self.node.publisher(BEHAVIOR)
         self.node.subscribe(EGO, self.on_ego)
         self.node.subscribe(DECISION, self.on_decision)
@@ -97,19 +96,14 @@ class FsmNode:
         restarts the machine: forwards from any input, backwards (``rewinds``) from a
         decision only, which comes back in time only after the prediction has taken its
         source's restart (a single old EgoState must not restart the machine)."""
-        gap = stamp - self.pipeline_now
-        if gap > self.params.restart_gap or (rewinds and -gap > self.params.restart_gap):
+        gap = self.time.advance(stamp, mono, rewinds=rewinds)
+        if gap is not None:
             # Pipeline time jumped: what the machine remembers (the speed command's ramp, the
             # stop line served, hold timers) belongs to another drive and would make this one
             # depend on how the last ended; the first input after start-up lands here too.
             self.state = FsmState()
-            self.decision_now = -float("inf")
-            self.pipeline_now = stamp
             self.node.diagnostics.count("restarts")
             self.log.info("restart", gap=round(gap, 3))
-        if stamp >= self.pipeline_now:
-            self.pipeline_now = stamp
-            self.input_at = mono
 
     def _ego_speed(self, mono: float, instant: float | None = None) -> tuple[float | None, str]:
         """Ego's speed, of the EgoState of ``instant`` (a decision's source_stamp: with
@@ -128,40 +122,38 @@ class FsmNode:
         mono = time.monotonic()
         self.egos.add(msg, mono)
         self._advance(msg.stamp, mono)
-        parked = self.parked
-        if parked is not None and not self._ego_behind(parked.source_stamp):
-            self.parked = None
-            self._step_decision(parked)
-
-    def _ego_behind(self, source_stamp: float) -> bool:
-        """The EgoState of the decision's instant is only late (StampHistory.awaits)."""
-        return self.egos.awaits(source_stamp, self.params.ego_timeout, time.monotonic())
+        paired = self.parking.paired(time.monotonic())
+        if paired is not None:
+            self._step_decision(paired)
 
     def on_decision(self, msg: YieldDecision, env: Envelope) -> None:
         """A decision is stepped with the EgoState of its instant (the objects' stamp): it
         comes three hops after the objects and the EgoState one, yet on a loaded machine the
         EgoState can still be later, and which arrived first must not change the step. So a
         decision ahead of a recent EgoState is parked until that arrives or, at the latest,
-        for ``ego_sync_timeout``; a newer decision steps a parked one first."""
+        for ``ego_sync_timeout``; a newer decision steps a parked one first (Parking)."""
         self.decision_at = time.monotonic()
-        if self.parked is not None:
-            self._release(self.parked)
-        if self._ego_behind(msg.source_stamp):
-            self.parked = msg
-            self.node.after(self.params.ego_sync_timeout, lambda: self._release(msg))
+        parked = self.parking.take()
+        if parked is not None:
+            self._step_unpaired(parked)
+        if self.parking.park(msg, msg.source_stamp, time.monotonic()):
+            self.node.after(self.params.ego_sync_timeout, lambda: self._expire(msg))
             return
         self._step_decision(msg)
 
-    def _release(self, msg: YieldDecision) -> None:
-        if self.parked is msg:
-            self.parked = None
-            self.node.diagnostics.count("ego_sync_timeout")
-            self.log.warning(
-                "ego_sync_timeout",
-                source_stamp=msg.source_stamp,
-                ego_stamp=None if self.egos.latest is None else self.egos.latest.stamp,
-            )
-            self._step_decision(msg)
+    def _expire(self, msg: YieldDecision) -> None:
+        if self.parking.expire(msg):
+            self._step_unpaired(msg)
+
+    def _step_unpaired(self, msg: YieldDecision) -> None:
+        """Step a parked decision whose EgoState did not come, on the one there is."""
+        self.node.diagnostics.count("ego_sync_timeout")
+        self.log.warning(
+            "ego_sync_timeout",
+            source_stamp=msg.source_stamp,
+            ego_stamp=None if self.egos.latest is None else self.egos.latest.stamp,
+        )
+        self._step_decision(msg)
 
     def _step_decision(self, msg: YieldDecision) -> None:
         mono = time.monotonic()
@@ -170,8 +162,7 @@ class FsmNode:
         if speed is None:
             self.node.diagnostics.count("fail_safe/ego")
         inputs = Inputs(decision=decision_from_message(msg), ego_speed=speed, stale_reason=why)
-        self.decision_now = max(self.decision_now, msg.stamp)
-        self._step(inputs, self.decision_now, (msg.source_stamp, msg.source_seq))
+        self._step(inputs, self.time.step_at(msg.stamp), (msg.source_stamp, msg.source_seq))
         self.node.diagnostics.count("steps/decision")
 
     def on_tick(self) -> None:
@@ -196,7 +187,7 @@ class FsmNode:
             why = f"{why}; {ego_why}"
         self.node.diagnostics.count("fail_safe/stale_decision")
         # Silence stops pipeline time too: run it on by the monotonic clock so the stop advances.
-        now = self.pipeline_now + (mono - self.input_at)
+        now = self.time.run_on(mono)
         self._step(Inputs(decision=None, ego_speed=speed, stale_reason=why), now, (None, None))
 
     def _step(self, inputs: Inputs, now: float, source: tuple[float | None, int | None]) -> None:

@@ -3,6 +3,7 @@
 import time
 
 from giveway.runtime import Node, RuntimeConfig
+from giveway.runtime.sync import SourceStamps, went_back
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import MapLanes, ObjectList, StopLines
 from giveway.services.prediction.core import Predictor, build_graph
@@ -20,10 +21,11 @@ class PredictionNode:
         self.predictor = Predictor(params)
         self._lanes: MapLanes | None = None
         self._stop_lines: StopLines | None = None
-        self._newest_stamp: float | None = None
-        # stamps far behind the newest, in order so far: restart_confirm of them are a source
-        # whose time restarted (admission lets them through; the cycle then restarts)
-        self._rewound: list[float] = []
+        # admission of the source's stamps: restart_confirm of them in order far behind the
+        # newest are a source whose time restarted (admitted; the cycle then restarts)
+        self._stamps = SourceStamps(
+            max_age=params.max_age, restart_gap=params.restart_gap, restart_confirm=params.restart_confirm
+        )
         self._stepped_stamp: float | None = None  # the last ObjectList the cycle stepped
         self._last_input = time.monotonic()
         self._stale = {"map/lanes"}
@@ -81,45 +83,13 @@ class PredictionNode:
 
     def _admit_objects(self, msg: ObjectList, _env: Envelope) -> str | None:
         self._last_input = time.monotonic()
-        newest = self._newest_stamp
-        p = self.params
-        if newest is not None and msg.stamp < newest - p.restart_gap:
-            return self._rewinding(msg.stamp, newest)
-        self._rewound = []
-        if newest is not None and msg.stamp < newest - p.max_age:
-            return (
-                f"stale: stamp {msg.stamp:.3f} is {newest - msg.stamp:.3f} s older than "
-                f"the newest {newest:.3f} (limit {self.params.max_age} s)"
-            )
-        if newest is not None and msg.stamp <= newest:
-            return f"out of order: stamp {msg.stamp:.3f} is not after {newest:.3f}"
-        self._newest_stamp = msg.stamp
-        return None
-
-    def _rewinding(self, stamp: float, newest: float) -> str | None:
-        """An ObjectList ``restart_gap`` or more behind the newest: stale, unless it is the
-        ``restart_confirm``-th in order of such (a simulator run again from t = 0, a replay
-        restarted), which restarts the tracks on the source's new time. One stray old
-        message, or old ones between current ones, stays stale."""
-        p = self.params
-        if self._rewound and stamp <= self._rewound[-1]:
-            self._rewound = []
-        self._rewound.append(stamp)
-        if len(self._rewound) < p.restart_confirm:
-            return (
-                f"stale: stamp {stamp:.3f} is {newest - stamp:.3f} s older than the newest "
-                f"{newest:.3f}; {len(self._rewound)} of {p.restart_confirm} in order so far, "
-                "then taken as a restart of the source"
-            )
-        self._rewound = []
-        self._newest_stamp = stamp
-        return None
+        return self._stamps.admit(msg.stamp)
 
     def _on_objects(self, msg: ObjectList, env: Envelope) -> None:
         self._set_stale(OBJECTS, False)
         last = self._stepped_stamp
-        if last is not None and msg.stamp < last - self.params.restart_gap:
-            # only a restart admitted by _rewinding comes this far back
+        if went_back(last, msg.stamp, self.params.restart_gap):
+            # only a restart admitted by SourceStamps comes this far back
             self.predictor.reset()
             self.node.diagnostics.count("restarts")
             self.node.log.info("restart", last=last, stamp=msg.stamp, gap=round(msg.stamp - last, 3))

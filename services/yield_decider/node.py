@@ -6,7 +6,7 @@ import time
 import traceback
 
 from giveway.runtime import Node, RuntimeConfig
-from giveway.runtime.history import StampHistory
+from giveway.runtime.sync import StampHistory, time_jump
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import EgoRoute, EgoState, FailSafe, MapLanes, StopLines, YieldDecision
 from giveway.schemas.v2 import PredictedObjects
@@ -80,14 +80,17 @@ class DeciderNode:
         # The previous predictions are freed once the decision is out: tearing down their
         # model tree costs 0.5 ms at 500 agents, kept off the answer's path.
         previous = self.last_predictions
-        if previous is not None and abs(msg.stamp - previous.stamp) > self.params.restart_gap:
+        gap = time_jump(
+            None if previous is None else previous.stamp, msg.stamp, self.params.restart_gap, rewinds=True
+        )
+        if gap is not None:
             # Pipeline time jumped: a hold or a pass-judge latch of another drive must not
             # decide this one (the same stop line id comes back in a simulator's next episode;
             # backwards: a source run again from t = 0, which the prediction admits only once
             # it has gone on in order).
             self.state = DeciderState()
             self.node.diagnostics.count("restarts")
-            self.node.log.info("restart", gap=round(msg.stamp - previous.stamp, 3))
+            self.node.log.info("restart", gap=round(gap, 3))
         self._retired, self.last_predictions = previous, msg
         self.last_prediction_at = time.monotonic()
         self._await_ego(msg.source_stamp)
@@ -126,13 +129,9 @@ class DeciderNode:
         old and silent, is not waited for: it gives FailSafe at once.
         """
 
-        def caught_up() -> bool:
-            ego = self.egos.latest
-            return ego is not None and ego.stamp >= objects_stamp
-
         if not self.egos.awaits(objects_stamp, self.params.max_ego_age, time.monotonic()):
             return
-        if not self.node.wait_for(caught_up, self.params.ego_sync_timeout):
+        if not self.node.wait_for(lambda: self.egos.reached(objects_stamp), self.params.ego_sync_timeout):
             self.node.diagnostics.count("ego_sync_timeout")
             ego = self.egos.latest
             self.node.log.warning(
