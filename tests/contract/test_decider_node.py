@@ -96,6 +96,14 @@ class Harness:
         with self.lock:
             return self.diagnostics[-1] if self.diagnostics else None
 
+    def next_diag(self) -> Diagnostics:
+        """The next Diagnostics to arrive: it tells what happened before it was published."""
+        with self.lock:
+            n = len(self.diagnostics)
+        assert wait_until(lambda: len(self.diagnostics) > n, timeout=5), "no Diagnostics for 5 s"
+        with self.lock:
+            return self.diagnostics[n]
+
     def close(self) -> None:
         self.node.close()
 
@@ -111,6 +119,13 @@ def decider(processes, router):
         "prediction_timeout=1.0",
         "--set",
         "failsafe_period=0.5",
+        # predictions wait ego_sync_timeout for their late ego state, and wait at all only
+        # while ego states arrived within max_ego_age: both above a loaded machine's delays
+        # between two messages (the defaults, 0.1 and 0.5 s, are a car's); 3 s old is stale
+        "--set",
+        "ego_sync_timeout=0.5",
+        "--set",
+        "max_ego_age=2.0",
         name="decider",
     )
     h = Harness(router)
@@ -234,9 +249,9 @@ def test_predictions_ahead_of_their_ego_state_are_decided_on_that_ego_state(deci
     )
     # The predictions of 101.1 s overtake the ego state of 101.1 s, which is 3 m further on:
     # the decision measures the line from the late ego state, not from the one of 101.0 s.
+    # Published from one session, the two arrive in this order.
     inputs = h.scene.inputs(101.1)
     h.pubs["prediction/objects"].put(inputs.predictions)
-    threading.Event().wait(0.03)
     h.pubs["ego/state"].put(moved_on(inputs.ego, 101.1, 3.0))
     assert wait_until(lambda: h.decision_at(101.1) is not None, timeout=5)
     d1 = h.decision_at(101.1)
@@ -264,8 +279,8 @@ def test_predictions_behind_the_latest_ego_state_are_decided_on_the_one_of_their
     # Perception latency: the ego state of 101.1 s (3 m further on) is in before the
     # predictions of the objects seen at 101.0 s. They are decided on ego's pose at 101.0 s;
     # on the latest one the line would be 3 m nearer (and which one had arrived is scheduling).
+    # Published from one session, the ego state arrives first.
     h.pubs["ego/state"].put(moved_on(h.scene.inputs(101.1).ego, 101.1, 3.0))
-    threading.Event().wait(0.2)
     late = h.scene.inputs(101.0).predictions.model_copy(update={"stamp": 101.05})
     h.pubs["prediction/objects"].put(late)
     assert wait_until(lambda: h.decision_at(101.05) is not None, timeout=5)
@@ -284,12 +299,12 @@ def test_predictions_after_a_jump_in_pipeline_time_wait_for_their_ego_state(deci
     # just now): decided on the ego state of 120 s, not FailSafe on the one of 101 s.
     inputs = h.scene.inputs(120.0)
     h.pubs["prediction/objects"].put(inputs.predictions)
-    threading.Event().wait(0.03)
     h.pubs["ego/state"].put(inputs.ego.model_copy(update={"stamp": 120.0}))
     assert wait_until(lambda: h.decision_at(120.0) is not None, timeout=5)
     d = h.decision_at(120.0)
     assert d.decision.kind == "yield" and d.decision.yield_to == [3], d.decision.reason
-    assert (x := h.last_diag()) is None or x.counters.get("ego_sync_timeout", 0) == 0, x
+    # decided when its ego state arrived, not at the timeout: so says a Diagnostics sent after it
+    assert (x := h.next_diag()) is None or x.counters.get("ego_sync_timeout", 0) == 0, x
 
 
 @pytest.mark.parametrize("later", [120.0, 80.0], ids=["forwards", "backwards"])

@@ -87,10 +87,16 @@ class Client:
         """Leave the start-up fail-safe stop: clear decisions 1-10 for longer than clear_hold."""
         for seq in range(1, 11):
             self.cycle(Clear(stop_line=line, distance_to_stop_line=distance), seq, speed=0.0)
-            time.sleep(0.1)
+            self.answer(seq)
         assert wait_until(
             lambda: bool(self.with_seq(10)) and self.with_seq(10)[0].state == "Forward", timeout=5
         )
+
+    def next_state(self) -> None:
+        """Wait for the next BehaviorState (at the latest the heartbeat's)."""
+        with self.lock:
+            n = len(self.states)
+        assert wait_until(lambda: len(self.states) > n, timeout=5), "no BehaviorState for 5 s"
 
     def last(self) -> BehaviorState | None:
         with self.lock:
@@ -104,13 +110,34 @@ class Client:
         with self.lock:
             return self.diags[-1] if self.diags else None
 
+    def next_diag(self) -> Diagnostics:
+        """The next Diagnostics to arrive: it tells what happened before it was published."""
+        with self.lock:
+            n = len(self.diags)
+        assert wait_until(lambda: len(self.diags) > n, timeout=5), "no Diagnostics for 5 s"
+        with self.lock:
+            return self.diags[n]
+
     def close(self) -> None:
         self.node.close()
 
 
 @pytest.fixture
 def fsm(processes, router):
-    proc = processes.giveway("fsm", "serve", "--connect", router, name="fsm")
+    # A decision waits ego_sync_timeout for its late EgoState, and the EgoState it is then
+    # stepped on must be younger than ego_timeout: both above a loaded machine's delays
+    # between two messages (the defaults, 0.1 and 0.5 s, are a car's).
+    proc = processes.giveway(
+        "fsm",
+        "serve",
+        "--connect",
+        router,
+        "--set",
+        "ego_sync_timeout=0.5",
+        "--set",
+        "ego_timeout=2.0",
+        name="fsm",
+    )
     client = Client(router)
     yield proc, client
     client.close()
@@ -145,7 +172,7 @@ def test_one_state_per_decision_carrying_its_seq(fsm) -> None:
     assert wait_until(lambda: c.last() is not None, timeout=15)
     for seq in range(1, 11):
         c.cycle(Clear(stop_line="L1", distance_to_stop_line=60.0 - seq), seq, speed=5.0)
-        time.sleep(0.1)
+        c.answer(seq)
     assert wait_until(lambda: all(c.with_seq(s) for s in range(1, 11)), timeout=5), [
         s.source_seq for s in c.states
     ]
@@ -166,7 +193,7 @@ def test_one_state_per_decision_carrying_its_seq(fsm) -> None:
             seq,
             speed=5.0,
         )
-        time.sleep(0.1)
+        c.answer(seq)
     assert wait_until(lambda: bool(c.with_seq(15)), timeout=5)
     s = c.with_seq(15)[0]
     assert s.state == "YieldStop" and "[7]" in s.reason and s.stop_distance == pytest.approx(39.0)
@@ -183,7 +210,7 @@ def test_stale_decision_stops_at_the_last_known_line(fsm) -> None:
     while time.monotonic() < deadline and not _fail_safe(c.last(), "stale decision"):
         c.t = round(c.t + 0.1, 6)
         c.ego(0.0)
-        time.sleep(0.1)
+        c.next_state()
     s = c.last()
     assert (
         s is not None
@@ -254,7 +281,7 @@ def test_fail_safe_variant_and_missing_ego_state_stop(fsm) -> None:
             seq,
             speed=0.0,
         )
-        time.sleep(0.1)
+        c.answer(seq)
     assert wait_until(lambda: bool(c.with_seq(4)), timeout=5)
     s = c.with_seq(4)[0]
     assert s.state in ("YieldStop", "YieldWait") and s.reason.startswith(
@@ -270,9 +297,9 @@ def test_a_decision_ahead_of_its_ego_state_is_stepped_on_that_ego_state(fsm) -> 
     c.drive_to_forward("L3", 80.0)
     # The decision of the next instant overtakes that instant's EgoState (ego at 6 m/s then):
     # stepped on 6 m/s (the command restarts from the measured speed), not on the 0 m/s before.
+    # Published from one session, the two arrive in this order.
     c.t = round(c.t + 0.1, 6)
     c.clear_from(c.t, 11, "L3", 79.0)
-    time.sleep(0.03)
     c.ego(6.0)
     assert c.answer(11).target_speed > 5.0, c.answer(11)
     # One whose EgoState never comes is stepped after ego_sync_timeout on the latest there is.
@@ -292,11 +319,11 @@ def test_a_decision_behind_the_latest_ego_state_is_stepped_on_the_one_of_its_ins
     c.drive_to_forward("L3", 80.0)
     # Perception latency: the EgoState of the next instant (6 m/s) is in before the decision
     # on the objects of this one (ego at 0 m/s then): stepped on 0 m/s, the command ramps up
-    # from standstill; on the latest EgoState it would restart from 6 m/s.
+    # from standstill; on the latest EgoState it would restart from 6 m/s. Published from one
+    # session, the EgoState arrives first.
     instant = c.t
     c.t = round(c.t + 0.1, 6)
     c.ego(6.0)
-    time.sleep(0.2)
     c.clear_from(instant, 11, "L3", 79.0, stamp=c.t)
     assert c.answer(11).target_speed < 3.0, c.answer(11)
     # and stepped at the decision's own time, not at the later EgoState's
@@ -304,7 +331,6 @@ def test_a_decision_behind_the_latest_ego_state_is_stepped_on_the_one_of_its_ins
     stepped = c.t
     c.t = round(c.t + 0.1, 6)
     c.ego(6.0)
-    time.sleep(0.2)
     c.clear_from(stepped, 12, "L3", 79.0, stamp=stepped + 0.05)
     assert c.answer(12).stamp == pytest.approx(stepped + 0.05), c.answer(12)
     assert proc.poll() is None
@@ -319,10 +345,10 @@ def test_a_decision_after_a_jump_in_pipeline_time_waits_for_its_ego_state(fsm) -
     # one before the jump (0 m/s, 100 s old but just arrived) it would start from 0.
     c.t = round(c.t + 100.0, 6)
     c.clear_from(c.t, 11, "L4", 80.0)
-    time.sleep(0.03)
     c.ego(3.0)
     assert c.answer(11).target_speed == pytest.approx(3.0), c.answer(11)
-    assert (d := c.latest_diag()) is None or d.counters.get("ego_sync_timeout", 0) == 0, d
+    # stepped when its EgoState arrived, not at the timeout: so says a Diagnostics sent after it
+    assert (d := c.next_diag()) is None or d.counters.get("ego_sync_timeout", 0) == 0, d
     assert proc.poll() is None
 
 
@@ -358,16 +384,16 @@ def test_a_decision_back_in_time_restarts_the_machine_an_ego_state_alone_does_no
     # as a forward jump does. Carried over, the command would ramp on from the old drive's.
     c.t = round(c.t - 50.0, 6)
     c.ego(3.0)
-    time.sleep(0.2)
     c.clear_from(c.t, 21, "L4", 80.0)
     assert c.answer(21).target_speed == pytest.approx(3.0), c.answer(21)
-    assert wait_until(
-        lambda: (d := c.latest_diag()) is not None and d.counters.get("restarts", 0) == restarts + 1,
-        timeout=5,
-    ), c.latest_diag()
     # and it goes on from there in the new time: stepped at its own stamp, not the old drive's
+    # (at once: decisions silent for decision_timeout would run the machine's time on)
     c.t = round(c.t + 0.1, 6)
     c.ego(3.0)
     c.clear_from(c.t, 22, "L4", 79.7)
     assert c.answer(22).stamp == pytest.approx(c.t), c.answer(22)
+    assert wait_until(
+        lambda: (d := c.latest_diag()) is not None and d.counters.get("restarts", 0) == restarts + 1,
+        timeout=5,
+    ), c.latest_diag()
     assert proc.poll() is None

@@ -215,9 +215,8 @@ def test_a_source_run_again_from_an_earlier_time_restarts_the_tracks(harness):
     h.objects.put(objects_at(50.0))  # a stray: stale, no restart
     h.reply_to(first.source_stamp + 0.5)
     stamps = [1.0, 1.1, 1.2]
-    for stamp in stamps:
+    for stamp in stamps:  # in this order: admission sees them in arrival order
         h.objects.put(objects_at(stamp))
-        threading.Event().wait(0.05)
 
     def answered(stamp: float) -> bool:
         with h.lock:

@@ -105,11 +105,13 @@ def test_wait_for_lets_a_latest_only_handler_wait_for_another_streams_sample(rou
     from giveway.schemas.v1 import ObjectList
 
     egos: list[float] = []
+    entered: list[float] = []
     waited: list[tuple[float, bool, float]] = []
     with Node("wait_rx", RuntimeConfig(connect=[router])) as rx, \
             Node("wait_tx", RuntimeConfig(connect=[router])) as tx:
 
         def on_objects(msg: ObjectList, _env) -> None:
+            entered.append(msg.stamp)
             ok = rx.wait_for(lambda: bool(egos) and egos[-1] >= msg.stamp, timeout=5.0)
             waited.append((msg.stamp, ok, egos[-1] if egos else -1.0))
 
@@ -119,9 +121,12 @@ def test_wait_for_lets_a_latest_only_handler_wait_for_another_streams_sample(rou
         stamp = iter(range(1, 10_000))
         assert wait_until(lambda: ego_pub.put(_ego(float(next(stamp)))) is not None and len(egos) >= 3,
                           timeout=15)
-        # the objects of 500 s come first; their handler waits for the ego state of 500 s
+        # the objects of 500 s come first; their handler waits for the ego state of 500 s: an
+        # ego state handled meanwhile (the node lock is free) does not end the wait
         objects_pub.put(ObjectList(stamp=500.0, objects=[]))
-        threading.Event().wait(0.2)
+        assert wait_until(lambda: bool(entered), timeout=5)
+        ego_pub.put(_ego(499.0))
+        assert wait_until(lambda: egos[-1] == 499.0, timeout=5)
         assert waited == [], "the handler did not wait"
         ego_pub.put(_ego(500.0))
         assert wait_until(lambda: bool(waited), timeout=5)
@@ -144,19 +149,26 @@ def test_a_republish_of_latched_data_never_goes_out_after_a_newer_message(router
         pub.put(route(1.0))
         wire = pub._pub
 
+        started, newer_sent = threading.Event(), threading.Event()
+
         class SlowWire:
-            """The put of the republish is slow (a preempted thread); what reaches the wire, in order."""
+            """The put of the republish is slow (a preempted thread): it goes on once the newer
+            message went out, or after 0.3 s if that waits for it; what reaches the wire, in order."""
 
             def put(self, data: bytes) -> None:
-                if threading.current_thread().name == "republish":
-                    threading.Event().wait(0.3)
+                republishing = threading.current_thread().name == "republish"
+                if republishing:
+                    started.set()
+                    newer_sent.wait(0.3)
                 wire.put(data)
                 sent.append(decode_envelope(data, EgoRoute).message.stamp)
+                if not republishing:
+                    newer_sent.set()
 
         pub._pub = SlowWire()
         republish = threading.Thread(target=pub._republish, name="republish")
         republish.start()
-        threading.Event().wait(0.05)
+        assert started.wait(5)
         pub.put(route(2.0))  # the new route, while the republish of the old one is under way
         republish.join()
         pub._pub = wire

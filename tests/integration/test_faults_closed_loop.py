@@ -40,7 +40,7 @@ STOPPING = {
 
 # Records behavior/state with the local monotonic clock (the same clock in every namespace).
 RECORDER = """
-import json, sys, time, zenoh
+import json, sys, threading, time, zenoh
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace, decode_envelope
 cfg = RuntimeConfig.from_sources(mode="client", connect=[sys.argv[1]])
@@ -50,9 +50,20 @@ def on(sample):
     print(json.dumps({"t": time.monotonic(), "state": m.state, "v": m.target_speed,
                       "stop_distance": m.stop_distance, "reason": m.reason}), flush=True)
 s.declare_subscriber(KeySpace(cfg.vehicle).stream("behavior/state"), on)
-while True:
-    time.sleep(1)
+threading.Event().wait()
 """
+
+
+def _recorded(text: str) -> list[dict]:
+    """The recorder's states (a line still being written is left out)."""
+    states = []
+    for line in text.splitlines():
+        if line.startswith("{"):
+            try:
+                states.append(json.loads(line))
+            except json.JSONDecodeError:
+                pass
+    return states
 
 
 def _state(path: Path) -> dict:
@@ -154,14 +165,19 @@ def test_cutting_the_decider_off_stops_ego_and_the_episode_completes(
     cut = ["ip", "-n", st["switch"], "link", "set", st["ports"]["planning"]]
     subprocess.run([*cut, "down"], check=True)
     cut_at = time.monotonic()
-    time.sleep(2.5)
+
+    def stopped_stale() -> bool:
+        """The FSM has published a stale stop and 20 states (2 s of heartbeats) since the
+        staleness limit plus one FSM tick and delivery: enough to check them."""
+        late = [s for s in _recorded(processes.log_of(recorder)) if s["t"] >= cut_at + FSM_DECISION_TIMEOUT + 0.3]
+        return len(late) >= 20 and any("stale" in s["reason"] for s in late)
+
+    assert wait_until(stopped_stale, timeout=15), _recorded(processes.log_of(recorder))[-5:]
     subprocess.run([*cut, "up"], check=True)
     restored_at = time.monotonic()
 
     report = _verdict(up, out, processes)
-    states = [
-        json.loads(line) for line in processes.log_of(recorder).splitlines() if line.startswith("{")
-    ]
+    states = _recorded(processes.log_of(recorder))
     # Allow the staleness limit plus one FSM tick and delivery.
     window = [s for s in states if cut_at + FSM_DECISION_TIMEOUT + 0.3 <= s["t"] <= restored_at]
     assert window, "the FSM published nothing while the decider was cut off"

@@ -2,7 +2,6 @@
 
 import sys
 import threading
-import time
 from pathlib import Path
 
 import zenoh
@@ -59,8 +58,11 @@ def test_every_stream_crosses_processes_and_late_joiners_get_latched_maps(proces
                 assert message == expected[STREAMS[path].schema], path
         assert ("sample_publisher", True) in alive
 
-        # A subscriber that joins long after the one-off publication still gets the latched streams.
-        time.sleep(0.5)
+        # A subscriber that joins long after the one-off publication still gets the latched
+        # streams: after ten more of the peer's periodic samples.
+        with early.lock:
+            before = len(early.by_path["ego/state"])
+        assert wait_until(lambda: len(early.by_path["ego/state"]) >= before + 10, timeout=10)
         late_node = Node("late_joiner", RuntimeConfig(connect=[router]))
         late = Inbox()
         for path, stream in STREAMS.items():

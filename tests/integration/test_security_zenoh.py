@@ -9,7 +9,6 @@ giveway Nodes whose Zenoh config file carries their own certificate.
 import json
 import shutil
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -142,7 +141,9 @@ def test_a_rogue_identity_cannot_claim_liveliness_or_stream(net, nodes) -> None:
     nodes("yield_decider", "yield_decider", net["router-a"])
     nodes("prediction", "rogue", net["router-a"])  # a fake prediction stage
     assert wait_until(lambda: alive.get("yield_decider") is True, timeout=10)
-    time.sleep(0.5)  # the rogue token had the same time to propagate as the legit one
+    # a legit token declared after the rogue one has come through: so would the rogue one
+    nodes("fsm", "fsm", net["router-a"])
+    assert wait_until(lambda: alive.get("fsm") is True, timeout=10)
     assert "prediction" not in alive
 
 
