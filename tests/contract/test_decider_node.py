@@ -321,7 +321,10 @@ def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider, later: f
         preds = inputs.predictions
         h.pubs["prediction/objects"].put(preds if agents else preds.model_copy(update={"objects": []}))
 
-    # 12 m/s this close to the line, nothing in sight: past the pass-judge line, latched
+    # 12 m/s this close to the line, nothing in sight: past the pass-judge line, latched. Not
+    # right after a fail-safe decision (the first cycles may come before the map or the
+    # route): so one cycle before, until every input is in.
+    h.until_decision(100.9, lambda: publish(100.9, 12.0, False), lambda d: d.decision.kind != "fail_safe")
     d = h.until_decision(
         101.0, lambda: publish(101.0, 12.0, False), lambda d: d.decision.kind != "fail_safe"
     )
