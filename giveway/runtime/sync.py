@@ -141,7 +141,7 @@ class PipelineTime:
     remembers. ``step_at`` gives the time steps are taken at: their own stamps, never earlier
     than the last step's within one drive."""
 
-    def __init__(self, restart_gap: float, arrived_at: float, start: float = 0.0) -> None:
+    def __init__(self, restart_gap: float, *, arrived_at: float, start: float = 0.0) -> None:
         self.restart_gap = restart_gap
         self.now = start
         self.arrived_at = arrived_at
