@@ -19,8 +19,12 @@ class Inbox:
         self.lock = threading.Lock()
         self.by_path: dict[str, list] = {}
 
-    def handler(self, path):
+    def handler(self, path, ignore: str | None = None):
+        """Records ``path``'s messages, except those from source ``ignore``."""
+
         def on_message(message, envelope):
+            if envelope.source == ignore:
+                return
             with self.lock:
                 self.by_path.setdefault(path, []).append((message, envelope))
 
@@ -34,7 +38,8 @@ class Inbox:
 def _subscribe_all(node: Node, inbox: Inbox) -> None:
     for path in STREAMS:
         if path == "diagnostics":
-            node.subscribe_diagnostics(inbox.handler(path))
+            # the node's own Diagnostics come in too, before the peer's if it starts slowly
+            node.subscribe_diagnostics(inbox.handler(path, ignore=node.service))
         else:
             node.subscribe(path, inbox.handler(path))
 
