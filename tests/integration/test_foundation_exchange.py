@@ -2,7 +2,6 @@
 
 import sys
 import threading
-import time
 from pathlib import Path
 
 import zenoh
@@ -20,8 +19,12 @@ class Inbox:
         self.lock = threading.Lock()
         self.by_path: dict[str, list] = {}
 
-    def handler(self, path):
+    def handler(self, path, ignore: str | None = None):
+        """Records ``path``'s messages, except those from source ``ignore``."""
+
         def on_message(message, envelope):
+            if envelope.source == ignore:
+                return
             with self.lock:
                 self.by_path.setdefault(path, []).append((message, envelope))
 
@@ -35,7 +38,8 @@ class Inbox:
 def _subscribe_all(node: Node, inbox: Inbox) -> None:
     for path in STREAMS:
         if path == "diagnostics":
-            node.subscribe_diagnostics(inbox.handler(path))
+            # the node's own Diagnostics come in too, before the peer's if it starts slowly
+            node.subscribe_diagnostics(inbox.handler(path, ignore=node.service))
         else:
             node.subscribe(path, inbox.handler(path))
 
@@ -59,8 +63,11 @@ def test_every_stream_crosses_processes_and_late_joiners_get_latched_maps(proces
                 assert message == expected[STREAMS[path].schema], path
         assert ("sample_publisher", True) in alive
 
-        # A subscriber that joins long after the one-off publication still gets the latched streams.
-        time.sleep(0.5)
+        # A subscriber that joins long after the one-off publication still gets the latched
+        # streams: after ten more of the peer's periodic samples.
+        with early.lock:
+            before = len(early.by_path["ego/state"])
+        assert wait_until(lambda: len(early.by_path["ego/state"]) >= before + 10, timeout=10)
         late_node = Node("late_joiner", RuntimeConfig(connect=[router]))
         late = Inbox()
         for path, stream in STREAMS.items():
