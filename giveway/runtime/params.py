@@ -149,7 +149,7 @@ def _read(path: Path) -> dict[str, Any]:
 
 @cache
 def _package_yaml(path: Path) -> dict[str, Any]:
-    """A package's defaults file, read once (a copy is handed out each time)."""
+    """A package's defaults file, read once; callers deep-copy what they change."""
     return _read(path)
 
 

@@ -51,7 +51,7 @@ class StampHistory(Generic[M]):
         episode, the last one lies far behind). A missing message, or an old one from a
         silent stream, is not awaited."""
         latest = self.latest
-        if latest is None or latest.stamp >= stamp:
+        if latest is None or self.reached(stamp):
             return False
         return now - self.arrived_at <= limit or stamp - latest.stamp <= limit
 
@@ -141,9 +141,9 @@ class PipelineTime:
     remembers. ``step_at`` gives the time steps are taken at: their own stamps, never earlier
     than the last step's within one drive."""
 
-    def __init__(self, restart_gap: float, *, arrived_at: float, start: float = 0.0) -> None:
+    def __init__(self, restart_gap: float, *, arrived_at: float) -> None:
         self.restart_gap = restart_gap
-        self.now = start
+        self.now = 0.0
         self.arrived_at = arrived_at
         self.stepped = -float("inf")
 
@@ -152,10 +152,8 @@ class PipelineTime:
         jump = time_jump(self.now, stamp, self.restart_gap, rewinds=rewinds)
         if jump is not None:
             self.stepped = -float("inf")
-            self.now = stamp
-        if stamp >= self.now:
-            self.now = stamp
-            self.arrived_at = arrived_at
+        if jump is not None or stamp >= self.now:
+            self.now, self.arrived_at = stamp, arrived_at
         return jump
 
     def step_at(self, stamp: float) -> float:

@@ -88,7 +88,7 @@ class PredictionNode:
     def _on_objects(self, msg: ObjectList, env: Envelope) -> None:
         self._set_stale(OBJECTS, False)
         last = self._stepped_stamp
-        if went_back(last, msg.stamp, self.params.restart_gap):
+        if went_back(last, msg.stamp, self._stamps.restart_gap):
             # only a restart admitted by SourceStamps comes this far back
             self.predictor.reset()
             self.node.diagnostics.count("restarts")

@@ -87,8 +87,9 @@ class DeciderNode:
             # Pipeline time jumped: a hold or a pass-judge latch of another drive must not
             # decide this one (the same stop line id comes back in a simulator's next episode;
             # backwards: a source run again from t = 0, which the prediction admits only once
-            # it has gone on in order).
-            self.state = DeciderState()
+            # it has gone on in order). The memo of the latched inputs (route frame, map
+            # index) belongs to those inputs, not to the drive: it is kept.
+            self.state = DeciderState(memo=self.state.memo)
             self.node.diagnostics.count("restarts")
             self.node.log.info("restart", gap=round(gap, 3))
         self._retired, self.last_predictions = previous, msg
