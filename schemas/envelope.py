@@ -1,8 +1,14 @@
 """The msgpack envelope every message travels in.
 
 ``{"schema": name, "version": [major, minor], "stamp": s, "seq": n, "source": service,
-"payload": {...}}``. ``decode`` returns the model or raises :class:`SchemaError`
+"session": id, "payload": {...}}``. ``decode`` returns the model or raises :class:`SchemaError`
 naming the field and the problem; it never returns a half-valid message.
+
+``session`` names one run of a producer (a Node: one per service process); its ``seq``
+counts up within that run only, so readers order by seq within a session. It is optional:
+payloads written before it existed (the golden files) decode with ``session`` None. The
+envelope has no version of its own; a reader older than ``session`` refuses an envelope
+that carries it (``unknown keys``), so readers are updated before producers.
 """
 
 from dataclasses import dataclass
@@ -17,6 +23,8 @@ from giveway.schemas.registry import VERSIONS, schema_of
 M = TypeVar("M", bound=BaseModel)
 
 _ENVELOPE_KEYS = {"schema", "version", "stamp", "seq", "source", "payload"}
+_OPTIONAL_KEYS = {"session"}
+SESSION_MAX_CHARS = 64
 DEFAULT_MAX_BYTES = 64 << 20
 
 
@@ -29,9 +37,12 @@ class Envelope:
     seq: int
     source: str
     message: BaseModel
+    session: str | None = None  # the producer's run; None from producers older than sessions
 
 
-def encode(message: BaseModel, *, seq: int, source: str, stamp: float | None = None) -> bytes:
+def encode(
+    message: BaseModel, *, seq: int, source: str, stamp: float | None = None, session: str | None = None
+) -> bytes:
     try:
         name, major, minor = schema_of(type(message))
     except KeyError as exc:
@@ -46,6 +57,8 @@ def encode(message: BaseModel, *, seq: int, source: str, stamp: float | None = N
         "source": source,
         "payload": message.model_dump(mode="python"),
     }
+    if session is not None:
+        body["session"] = session
     return msgpack.packb(body, use_bin_type=True)
 
 
@@ -68,7 +81,7 @@ def decode_envelope(
     missing = _ENVELOPE_KEYS - body.keys()
     if missing:
         raise SchemaError("<envelope>", f"missing keys {sorted(missing)}")
-    extra = body.keys() - _ENVELOPE_KEYS
+    extra = body.keys() - _ENVELOPE_KEYS - _OPTIONAL_KEYS
     if extra:
         raise SchemaError("<envelope>", f"unknown keys {sorted(map(str, extra))}")
 
@@ -106,12 +119,20 @@ def decode_envelope(
         raise SchemaError("<envelope>.seq", f"expected a non-negative integer, got {seq!r}")
     if not isinstance(source, str) or not source:
         raise SchemaError("<envelope>.source", f"expected a service name, got {source!r}")
+    session = body.get("session")
+    if session is not None and (
+        not isinstance(session, str) or not session or len(session) > SESSION_MAX_CHARS
+    ):
+        raise SchemaError(
+            "<envelope>.session",
+            f"expected a producer session id of 1-{SESSION_MAX_CHARS} characters, got {session!r:.80}",
+        )
     payload = body["payload"]
     if not isinstance(payload, dict):
         raise SchemaError("payload", f"expected a map, got {type(payload).__name__}")
 
     message = _validate(model, payload, newer_minor=version[1] > minor)
-    return Envelope(name, version[0], version[1], float(stamp), seq, source, message)
+    return Envelope(name, version[0], version[1], float(stamp), seq, source, message, session)
 
 
 def _validate(model: type[BaseModel], payload: dict[str, Any], *, newer_minor: bool) -> BaseModel:

@@ -2,7 +2,8 @@
 
 Precedence (later wins): defaults < ``--zenoh FILE`` (JSON5 or YAML, Zenoh's own
 config format) < environment (``GIVEWAY_VEHICLE``, ``GIVEWAY_ZENOH_MODE``,
-``GIVEWAY_ZENOH_CONNECT``, ``GIVEWAY_ZENOH_LISTEN``, comma-separated endpoints) < flags.
+``GIVEWAY_ZENOH_CONNECT``, ``GIVEWAY_ZENOH_LISTEN``, comma-separated endpoints,
+``GIVEWAY_CHECK_SOURCES=1``) < flags.
 Multicast scouting is off unless asked for: containers and veth links have no multicast.
 """
 
@@ -26,6 +27,11 @@ class RuntimeConfig(BaseModel):
     multicast_scouting: bool = Field(default=False, description="[-] Zenoh multicast scouting on/off")
     zenoh_file: Path | None = Field(default=None, description="[-] Zenoh config file merged under these settings")
     diagnostics_period: float = Field(default=1.0, gt=0.0, description="[s] between Diagnostics samples")
+    check_sources: bool = Field(
+        default=False,
+        description="[-] take a stream's messages only from the producer the stream registry names"
+        " (the envelope's source: a claim unless the routers check identities)",
+    )
 
     @classmethod
     def from_sources(cls, **flags: Any) -> "RuntimeConfig":
@@ -41,6 +47,8 @@ class RuntimeConfig(BaseModel):
                 values[name] = [e.strip() for e in raw.split(",") if e.strip()]
         if env.get("GIVEWAY_ZENOH_CONFIG"):
             values["zenoh_file"] = env["GIVEWAY_ZENOH_CONFIG"]
+        if env.get("GIVEWAY_CHECK_SOURCES"):
+            values["check_sources"] = env["GIVEWAY_CHECK_SOURCES"] not in ("0", "false", "no")
         values.update({k: v for k, v in flags.items() if v not in (None, [], ())})
         return cls(**values)
 

@@ -8,11 +8,12 @@ kill the node: the failure is counted and reported on Diagnostics.
 
 import gc
 import itertools
+import secrets
 import signal
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import Any, TypeVar
 
 import zenoh
@@ -22,6 +23,7 @@ from pydantic import BaseModel
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.runtime.diagnostics import DiagnosticsBook
 from giveway.runtime.log import Logger
+from giveway.runtime.ordering import SeqOrder
 from giveway.runtime.publisher import Publisher, counter_name, initial_seq
 from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode, stream_version
 from giveway.schemas.registry import QUERIES, Stream
@@ -78,6 +80,9 @@ class _Mailbox:
 class Node:
     def __init__(self, service: str, runtime: RuntimeConfig | None = None, *, log: Logger | None = None) -> None:
         self.service = service
+        # this run of the producer: every envelope it sends carries it, and readers check
+        # seq order within a session only (giveway.runtime.ordering)
+        self.session_id = secrets.token_hex(8)
         self.runtime = runtime or RuntimeConfig()
         self.keys = KeySpace(self.runtime.vehicle)
         self.log = log or Logger(service)
@@ -114,15 +119,21 @@ class Node:
         latest_only: bool = False,
         admit: Callable[[Any, Envelope], str | None] | None = None,
         major: int | None = None,
+        sources: Collection[str] | None = None,
     ) -> None:
         """Decode every sample of ``path``; call ``handler(message, envelope)`` for valid ones.
         ``major`` picks a registered major version other than the pipeline's.
+        ``sources``: the envelope sources taken, any other rejected (default: any, or with
+        the runtime's ``check_sources`` the producer the stream registry names). A source is
+        what the sender claims; only routers that check certificates make it an identity.
 
         Samples are decoded, and without ``latest_only`` handled, on Zenoh's receiving
         thread: a handler must not wait there for a query's replies.
         Invalid samples are rejected with the decoder's reason on Diagnostics. With
-        ``ordered``, a sample whose seq is not above the last one from the same
-        source is rejected as a duplicate or out of order. With ``latest_only``,
+        ``ordered``, a sample whose seq is not above the last one of the same source
+        and producer session is rejected as a duplicate or out of order
+        (giveway.runtime.ordering: a count that went backwards for good is taken as
+        the producer's new one). With ``latest_only``,
         samples are handled on a worker thread that always takes the
         newest one: when the handler is slower than the stream, the samples it
         could not reach in time are skipped and counted (``skipped/<path>``)
@@ -131,8 +142,11 @@ class Node:
         order) and returns a rejection reason or None.
         """
         stream = stream_version(path, major)
+        if sources is None and self.runtime.check_sources:
+            sources = (stream.producer,)
         self._subscribe_key(
-            self.keys.stream(stream), stream, handler, ordered=ordered, latest_only=latest_only, admit=admit
+            self.keys.stream(stream), stream, handler, ordered=ordered, latest_only=latest_only, admit=admit,
+            sources=None if sources is None else frozenset(sources),
         )
 
     def subscribe_diagnostics(self, handler: Handler) -> None:
@@ -147,6 +161,7 @@ class Node:
         ordered: bool,
         latest_only: bool = False,
         admit: Callable[[Any, Envelope], str | None] | None = None,
+        sources: frozenset[str] | None = None,
     ) -> None:
         name = counter_name(stream)
         handle = self._handling(name, handler)
@@ -156,7 +171,7 @@ class Node:
             deliver: Callable[[Arrival], None] = mailbox.put
         else:
             deliver = handle
-        on_sample = self._admission(stream, name, deliver, ordered=ordered, admit=admit)
+        on_sample = self._admission(stream, name, deliver, ordered=ordered, admit=admit, sources=sources)
         self._entities.append(self._declare_subscriber(key, stream, on_sample))
 
     def _handling(self, name: str, handler: Handler) -> Callable[[Arrival], None]:
@@ -195,10 +210,13 @@ class Node:
         *,
         ordered: bool,
         admit: Callable[[Any, Envelope], str | None] | None,
+        sources: frozenset[str] | None = None,
     ) -> Callable[[zenoh.Sample], None]:
-        """Decodes, counts and checks every sample (seq order per source with ``ordered``,
-        then ``admit``); passes on the admitted ones to ``deliver``."""
-        last_seq: dict[str, int] = {}
+        """Decodes, counts and checks every sample (its source against ``sources``, seq order
+        per source and session with ``ordered``, then ``admit``); passes on the admitted
+        ones to ``deliver``."""
+        order = SeqOrder()
+        accepted = ", ".join(sorted(sources or ()))
 
         def on_sample(sample: zenoh.Sample) -> None:
             # Every sample is decoded and checked here, so each invalid one is
@@ -212,14 +230,20 @@ class Node:
             except SchemaError as exc:
                 self.reject(name, str(exc))
                 return
+            if sources is not None and env.source not in sources:
+                self.reject(name, f"source {env.source!r:.80} is not a producer of {name} (taken from: {accepted})")
+                return
             with self._seq_lock:
-                previous = last_seq.get(env.source)
-                if ordered and previous is not None and env.seq <= previous:
-                    self.reject(
-                        name, f"seq {env.seq} from {env.source} is not above {previous} (duplicate or out of order)"
-                    )
-                    return
-                last_seq[env.source] = env.seq
+                if ordered:
+                    restarts = order.restarts
+                    problem = order.check(env.source, env.session, env.seq)
+                    if problem is not None:
+                        self.reject(name, problem)
+                        return
+                    if order.restarts != restarts:
+                        self.diagnostics.count(f"seq_restarts/{name}")
+                        self.log.info("seq_restart", stream=name, source=env.source, session=env.session,
+                                      seq=env.seq)
                 problem = admit(env.message, env) if admit is not None else None
             if problem is not None:
                 self.reject(name, problem)
@@ -288,7 +312,7 @@ class Node:
                     reply = handler(request)
                 if not isinstance(reply, reply_model):
                     raise TypeError(f"handler returned {type(reply).__name__}, not {reply_model.__name__}")
-                query.reply(key, encode(reply, seq=0, source=self.service, stamp=time.time()))
+                query.reply(key, encode(reply, seq=0, source=self.service, stamp=time.time(), session=self.session_id))
             except (SchemaError, ValueError, KeyError, TypeError) as exc:
                 self.reject(f"query/{path}", str(exc))
                 query.reply_err(str(exc).encode())
@@ -347,7 +371,9 @@ class Node:
 
     def publish_diagnostics(self) -> None:
         snapshot: Diagnostics = self.diagnostics.snapshot(time.time())
-        self._diag_pub.put(encode(snapshot, seq=next(self._diag_seq), source=self.service))
+        self._diag_pub.put(
+            encode(snapshot, seq=next(self._diag_seq), source=self.service, session=self.session_id)
+        )
 
     def watch_liveliness(self, on_change: Callable[[str, bool], None]) -> None:
         """``on_change(service, alive)`` for every service of this vehicle, current ones included."""

@@ -21,8 +21,10 @@ LATCH_REPUBLISH_S = 2.0
 
 
 def initial_seq() -> int:
-    # Milliseconds since the epoch: a restarted producer continues above its old
-    # sequence numbers, so consumers can reject duplicates and reordering by seq alone.
+    # Milliseconds since the epoch: only where a run's count starts, so that a seq (which
+    # the pipeline copies into source_seq) names one message across restarts in traces.
+    # Readers order by seq within a producer session only (giveway.runtime.ordering), so
+    # a clock stepped back never makes a restarted producer's messages look old.
     return int(time.time() * 1000)
 
 
@@ -85,7 +87,7 @@ class Publisher:
         seq = next(self._seq)
         timed = self._node.log.enabled("debug")
         t0 = time.perf_counter() if timed else 0.0
-        data = encode(message, seq=seq, source=self._node.service, stamp=stamp)
+        data = encode(message, seq=seq, source=self._node.service, stamp=stamp, session=self._node.session_id)
         t1 = time.perf_counter() if timed else 0.0
         self._pub.put(data)
         self._node.diagnostics.count(f"published/{self._name}")

@@ -436,15 +436,14 @@ class ServiceUnderFuzz:
 
         # The valid message accepted during the probe, again, and one seq below it.
         last = self.last_valid_seq[path]
-        for seq in (last, last - 1):
+        for seq, why in ((last, "duplicate"), (last - 1, "out of order; 1 of 3 in order below it so far, "
+                                                        "then taken as a new count")):
             dup = msgpack.unpackb(encode(base_model, seq=seq, source=SOURCE), raw=False)
             if tag is not None:
                 dup["payload"][tag] = self.obs.seq()
                 self.invalid_tags.add(dup["payload"][tag])
             self.obs.put(path, pack(dup))
-            expected.append(
-                f"seq {seq} from {SOURCE} is not above {last} (duplicate or out of order)"
-            )
+            expected.append(f"seq {seq} from {SOURCE} is not above {last} ({why})")
 
         assert len(expected) < 100
         name = f"rejected/{path}"
