@@ -2,8 +2,10 @@
 
 Each service's entries become its ``--set KEY=VALUE`` flags (``ClosedLoop.flags``), given
 after the service's own YAML: first ``vehicle.KEY=VALUE`` for ego's capabilities (to the
-services that plan with them), then the service's own entries. Why each one differs from
-the default is written in the YAML file.
+services that plan with them), then the service's own entries, then in lockstep its
+wall-clock watchdogs set to ``lockstep_watchdog``. Why each one differs from the default
+is written in the YAML file. ``giveway eval``, ``giveway demo`` (giveway.sim.stack) and
+``giveway up --episodes`` all start the services with these flags.
 """
 
 from pathlib import Path
@@ -44,6 +46,18 @@ class ClosedLoop(YamlParams):
     services: dict[Service, dict[str, Value]] = Field(
         description="[-] per service, parameter -> value, set in this order"
     )
+    watchdogs: dict[Service, list[StrictStr]] = Field(
+        description="[-] per service, its wall-clock silence watchdogs: set to lockstep_watchdog in lockstep only"
+    )
+
+    @field_validator("watchdogs")
+    @classmethod
+    def _known_watchdogs(cls, value: dict[str, list[str]]) -> dict[str, list[str]]:
+        for service, names in value.items():
+            unknown = sorted(set(names) - set(MODELS[service].model_fields))
+            if unknown:
+                raise ValueError(f"not a parameter of {service}: {', '.join(unknown)}")
+        return value
 
     @field_validator("vehicle")
     @classmethod
@@ -53,12 +67,15 @@ class ClosedLoop(YamlParams):
             raise ValueError(f"not a capability of giveway/runtime/vehicle.yaml: {', '.join(unknown)}")
         return value
 
-    def flags(self) -> dict[str, tuple[str, ...]]:
-        """Per service, its command-line arguments: ``--set KEY=VALUE`` for every entry."""
+    def flags(self, *, lockstep: bool = True) -> dict[str, tuple[str, ...]]:
+        """Per service, its command-line arguments: ``--set KEY=VALUE`` for every entry (the
+        watchdogs' only in ``lockstep``)."""
         out = {}
         for service, model in MODELS.items():
             entries = [(f"vehicle.{k}", v) for k, v in self.vehicle.items()] if vehicle_fields(model) else []
             entries += list(self.services.get(service, {}).items())
+            if lockstep:
+                entries += [(name, self.lockstep_watchdog) for name in self.watchdogs.get(service, [])]
             if entries:
                 out[service] = tuple(arg for key, value in entries for arg in ("--set", f"{key}={value}"))
         return out

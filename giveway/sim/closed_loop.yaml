@@ -1,4 +1,5 @@
-# The closed loop's settings of the pipeline's services (giveway demo, giveway eval): each
+# The closed loop's settings of the pipeline's services (giveway demo, giveway eval, and
+# giveway up when it runs episodes): each
 # entry reaches its service as `--set KEY=VALUE`, after the service's own YAML, in this order.
 # Loaded and checked by giveway/sim/closed_loop.py.
 #
@@ -22,16 +23,17 @@
 # input, whose output the bridge never applies (it waits for the answer carrying its step's
 # seq) but whose state the next steps inherit: the run would depend on wall-clock speed. They
 # are set to lockstep_watchdog, above the bridge's lockstep_timeout (sim.yaml), which brakes
-# ego on an unanswered step and counts it stale instead.
-lockstep_watchdog: &lockstep_watchdog 10.0  # [s]
+# ego on an unanswered step and counts it stale instead. In real time (`giveway up --clock
+# realtime`) time runs on while the bridge waits, so they keep the services' own values.
+lockstep_watchdog: 10.0  # [s]
+watchdogs:
+  fsm: [decision_timeout, ego_timeout]
+  decider: [prediction_timeout]
 vehicle:
   max_speed: 13.89   # [m/s]
   max_accel: 2.0     # [m/s²]
 services:
   fsm:
     ego_sync_timeout: 1.0
-    decision_timeout: *lockstep_watchdog
-    ego_timeout: *lockstep_watchdog
   decider:
     ego_sync_timeout: 1.0
-    prediction_timeout: *lockstep_watchdog
