@@ -34,6 +34,11 @@ from giveway.launcher.supervisor import Backoff, Supervisor
 from giveway.runtime.log import Logger
 
 DEFAULT_PLACEMENT = DEPLOY / "placement" / "single.yaml"
+NOT_SECURE = (
+    "this placement spans several computers and runs without --secure: a message's source is a"
+    " claim, not an identity, so anything that reaches a router can publish any stream as any"
+    " service (deploy/README.md, 'Without --secure')"
+)
 ZENOH = DEPLOY / "zenoh"
 HEALTH = "health"
 
@@ -103,17 +108,23 @@ def run(args: argparse.Namespace) -> int:
     if args.print_compose:
         sys.stdout.write(compose_yaml(placement, Path(args.placement).name, args.computer))
         return 0
-    if args.prepare_scenario:
-        from giveway.launcher.scenario import prepare
+    from giveway.launcher.scenario import ScenarioError, prepare
 
-        log.info(
-            "scenario_ready", net=str(prepare(args.prepare_scenario, args.scenario, args.seed))
-        )
+    if args.prepare_scenario:
+        try:
+            net = prepare(args.prepare_scenario, args.scenario, args.seed)
+        except ScenarioError as exc:
+            log.error("scenario_failed", error=str(exc))
+            return 2
+        log.info("scenario_ready", net=str(net))
         return 0
     try:
         return Launch(placement, args, log).run()
     except NetnsError as exc:
         log.error("netns_failed", error=str(exc))
+        return 2
+    except ScenarioError as exc:
+        log.error("scenario_failed", error=str(exc))
         return 2
 
 
@@ -166,6 +177,8 @@ class Launch:
             )
         return {
             "GIVEWAY_VEHICLE": self.placement.vehicle,
+            # each stream only from the producer the registry names (a claim without --secure)
+            "GIVEWAY_CHECK_SOURCES": "1",
             "GIVEWAY_ZENOH_MODE": "client",
             "GIVEWAY_ZENOH_CONNECT": self.endpoints[computer],
             "GIVEWAY_ZENOH_CONFIG": str(config),
@@ -191,6 +204,8 @@ class Launch:
             logdir=str(self.logdir),
             computers=json.dumps(self.placement.summary()),
         )
+        if len(self.placement.computers) > 1 and not self.args.secure:
+            self.log.warning("not_secure", why=NOT_SECURE)
         try:
             self._bring_up()
             if not self._wait_ready():
@@ -203,10 +218,8 @@ class Launch:
             self._shut_down()
 
     def _bring_up(self) -> None:
-        self._open_network()
-        if self.args.secure:
-            self._make_pki()
-        # Scenario network first: the map service serves it.
+        # Scenario network first, before anything runs: the map service serves it, and a
+        # scenario that cannot be built (no netconvert) stops the launch with the reason.
         self.values = {
             "scenario": self.args.scenario,
             "seed": str(self.args.seed),
@@ -219,6 +232,9 @@ class Launch:
         self.values["map_file"] = str(
             prepare(self.logdir / "scenario", self.args.scenario, self.args.seed)
         )
+        self._open_network()
+        if self.args.secure:
+            self._make_pki()
         self._start_routers()
         self._start_services()
         self._start_health()
@@ -262,6 +278,17 @@ class Launch:
                 log=self.logdir / f"router-{computer}.log",
             )
 
+    def _service_argv(self, service: str) -> list[str]:
+        """``giveway <service> ...``; with episodes, after the closed loop's settings (those of
+        ``giveway eval``: giveway/sim/closed_loop.yaml)."""
+        argv = service_argv(service, self.values)
+        if self.args.episodes > 0:
+            from giveway.sim import closed_loop
+
+            flags = closed_loop.load().flags(lockstep=self.args.clock == "lockstep")
+            argv += flags.get(service, ())
+        return processes.giveway_argv(*argv)
+
     def _start_services(self) -> None:
         """Every service but the episodes' bridge, a client of its computer's router."""
         for computer, comp in self.placement.computers.items():
@@ -270,7 +297,7 @@ class Launch:
                     continue
                 self.supervisor.start(
                     service,
-                    self._prefix(computer) + processes.giveway_argv(*service_argv(service, self.values)),
+                    self._prefix(computer) + self._service_argv(service),
                     log=self.logdir / f"{service}.log",
                     env=self._client_env(computer, SERVICES[service].liveliness),
                 )

@@ -9,12 +9,20 @@ import shutil
 from pathlib import Path
 
 
+class ScenarioError(RuntimeError):
+    """The scenario could not be built; the message says why in one line."""
+
+
 def prepare(workdir: str | Path, name: str, seed: int) -> Path:
-    """Build ``name`` under ``workdir``; returns the network file the map service serves."""
+    """Build ``name`` under ``workdir``; returns the network file the map service serves.
+    Raises ScenarioError (a missing netconvert, an unknown scenario) with the reason."""
     from giveway.sim.scenarios import build  # the simulator is only needed when a scenario is
 
     workdir = Path(workdir)
-    scenario = build(name, workdir / "build", seed)
+    try:
+        scenario = build(name, workdir / "build", seed)
+    except (RuntimeError, KeyError) as exc:
+        raise ScenarioError(f"scenario {name}: {exc.args[0] if exc.args else exc}") from None
     net = workdir / "map.net.xml"
     shutil.copyfile(scenario.net, net)
     (workdir / "scenario.json").write_text(

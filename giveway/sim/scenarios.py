@@ -100,7 +100,10 @@ def build_net(src: Path, net: Path) -> Path:
         return net
     netconvert = shutil.which("netconvert")
     if netconvert is None:
-        raise RuntimeError("netconvert is not on PATH (it comes with the eclipse-sumo package)")
+        raise RuntimeError(
+            "netconvert (SUMO's network converter) is not on PATH: install SUMO (`pip install eclipse-sumo`,"
+            " which puts it next to python, or your distribution's sumo package) and put its bin folder on PATH"
+        )
     argv = [
         netconvert,
         *[a for flag, p in present.items() for a in (flag, str(p))],
