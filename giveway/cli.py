@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "router": ("giveway.runtime.router", "a Zenoh router (Python session in router mode)"),
     "echo": ("giveway.tools.echo", "print every v1 message of a vehicle, decoded (a recorder)"),
     "up": ("giveway.launcher.cli", "start a placement's routers and services as supervised processes"),
+    "down": ("giveway.launcher.instance", "stop a placement started by `giveway up` and remove what it left"),
     "bench": ("giveway.bench.cli", "benchmarks: per-stage compute, end-to-end latency and its floor"),
 }
 

@@ -10,6 +10,7 @@ Ctrl-C stops services, then routers, then removes the namespaces.
 
 import argparse
 import json
+import os
 import signal
 import sys
 import tempfile
@@ -18,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from giveway.launcher import processes, security
+from giveway.launcher import instance, processes, security
 from giveway.launcher.compose import compose_yaml
 from giveway.launcher.health import WATCHER
 from giveway.launcher.netns import NetnsError, VehicleNet
@@ -51,6 +52,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--netns", action="store_true", help="one network namespace per computer (needs root)"
+    )
+    parser.add_argument(
+        "--name",
+        default="",
+        help="to run one placement more than once at a time: a name for this launch (give it to"
+        " `giveway down` too)",
     )
     parser.add_argument(
         "--episodes",
@@ -126,6 +133,9 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         log.error("scenario_failed", error=str(exc))
         return 2
+    except instance.AlreadyRunning as exc:
+        log.error("already_running", error=str(exc))
+        return 2
 
 
 class Launch:
@@ -139,7 +149,11 @@ class Launch:
         self.net: VehicleNet | None = None
         self.endpoints: dict[str, str] = {}
         self.pki: security.Pki | None = None
-        self.supervisor = Supervisor(Backoff(), on_event=self._on_event)
+        # every process of this launch carries its tag (giveway.launcher.instance)
+        self.tag = instance.tag_of(args.placement, args.name)
+        self.watchdog: Any = None
+        self._watchdog_pipe: int | None = None
+        self.supervisor = Supervisor(Backoff(), on_event=self._on_event, env={instance.MARK: self.tag})
         self._state_lock = threading.Lock()
 
     # -- bookkeeping -----------------------------------------------------------------
@@ -152,6 +166,8 @@ class Launch:
             return
         with self._state_lock:
             state = {
+                "tag": self.tag,
+                "watchdog": self.watchdog.pid if self.watchdog else None,
                 "logdir": str(self.logdir),
                 "endpoints": self.endpoints,
                 "switch": self.net.switch if self.net else None,
@@ -207,6 +223,7 @@ class Launch:
         if len(self.placement.computers) > 1 and not self.args.secure:
             self.log.warning("not_secure", why=NOT_SECURE)
         try:
+            self._claim()
             self._bring_up()
             if not self._wait_ready():
                 return 1
@@ -216,6 +233,46 @@ class Launch:
             return self._episodes()
         finally:
             self._shut_down()
+
+    def _claim(self) -> None:
+        """Refuse while this placement (and name) runs; reclaim what a dead launch of it left;
+        start the watchdog that cleans up after this one if it dies."""
+        running = instance.running_launcher(self.tag)
+        if running is not None:
+            raise instance.AlreadyRunning(
+                f"{self.args.placement} already runs (launcher pid {running.pid}): stop it with"
+                f" `giveway down --placement {self.args.placement}"
+                + (f" --name {self.args.name}`" if self.args.name else "`")
+                + ", or start this one with another --name"
+            )
+        left = instance.clean(self.tag)
+        if left["processes"] or left["namespaces"]:
+            self.log.warning("reclaimed", processes=len(left["processes"]),
+                             namespaces=",".join(left["namespaces"]) or "none")
+        self.watchdog, self._watchdog_pipe = instance.start_watchdog(self.tag, self.logdir / "watchdog.log")
+        me, dog = instance.Proc.of(os.getpid()), instance.Proc.of(self.watchdog.pid)
+        instance.write_record(self.tag, {
+            "placement": str(Path(self.args.placement).resolve()),
+            "name": self.args.name,
+            "logdir": str(self.logdir),
+            "launcher": {"pid": me.pid, "start": me.start} if me else None,
+            "watchdog": {"pid": dog.pid, "start": dog.start} if dog else None,
+        })
+
+    def _release(self) -> None:
+        """A clean end: the watchdog is told so and ends without cleaning anything."""
+        if self.watchdog is None:
+            return
+        try:
+            os.write(self._watchdog_pipe, b"exit\n")
+        except OSError:
+            pass
+        os.close(self._watchdog_pipe)
+        try:
+            self.watchdog.wait(timeout=10)
+        except Exception:
+            self.watchdog.kill()
+        instance.remove_record(self.tag, os.getpid())
 
     def _bring_up(self) -> None:
         # Scenario network first, before anything runs: the map service serves it, and a
@@ -242,7 +299,7 @@ class Launch:
     def _open_network(self) -> None:
         """The namespaces with ``--netns``, and every computer's router endpoint."""
         if self.args.netns:
-            self.net = VehicleNet(self.placement)
+            self.net = VehicleNet(self.placement, tag=self.tag)
             self.net.up()
             self.endpoints = {
                 c: self.placement.router_endpoint(c) for c in self.placement.computers
@@ -427,4 +484,5 @@ class Launch:
         self.supervisor.stop([services, [HEALTH], routers])
         if self.net is not None:
             self.net.down()
+        self._release()
         self.log.info("down", logdir=str(self.logdir))

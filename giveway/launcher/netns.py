@@ -37,8 +37,10 @@ def available() -> str | None:
 class VehicleNet:
     def __init__(self, placement: Placement, tag: str | None = None) -> None:
         self.placement = placement
-        # A random tag keeps namespaces of concurrent runs apart (names are global).
-        self.tag = tag or f"gw{secrets.token_hex(2)}"
+        # Names are global: `giveway up` gives the launch's tag (from the placement, so that a
+        # later launch finds what a crashed one left); without one, a random tag keeps
+        # concurrent users apart.
+        self.tag = tag or f"gw{secrets.token_hex(3)}"
         self.switch = f"{self.tag}sw"
         self.namespaces = {name: f"{self.tag}{name}" for name in placement.computers}
         self.ports = {name: f"p{i}" for i, name in enumerate(placement.computers)}

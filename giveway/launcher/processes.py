@@ -4,19 +4,52 @@
 the benchmarks and the tests start their processes here: ``python -m giveway.cli ...``
 (``giveway_argv``) or any argv, unbuffered, stdout and stderr into one log file, in a
 session of its own by default, so that Ctrl-C in a terminal reaches the parent only, which
-then stops its children in order (``stop``: SIGTERM, a grace time, SIGKILL).
+then stops its children in order (``stop``: SIGTERM, a grace time, SIGKILL). With
+``die_with_parent`` the kernel sends the child SIGTERM when the thread that started it
+ends (Linux ``PR_SET_PDEATHSIG``): a launcher killed with SIGKILL leaves no orphans.
 """
 
+import ctypes
+import ctypes.util
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 GIVEWAY_CLI = (sys.executable, "-m", "giveway.cli")
+PR_SET_PDEATHSIG = 1
+
+
+def _prctl() -> Callable[..., int] | None:
+    """libc's prctl, looked up here: after fork the child must not load anything."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+_PRCTL = _prctl()
+
+
+def _dies_with(parent: int) -> Callable[[], None]:
+    """The child's last step before exec: SIGTERM to it when its parent's thread ends; if the
+    parent is gone already (it died between fork and here), the child ends at once."""
+    if _PRCTL is None:
+        raise OSError("die_with_parent needs Linux (prctl PR_SET_PDEATHSIG)")
+    prctl = _PRCTL
+
+    def preexec() -> None:
+        prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:
+            os._exit(1)
+
+    return preexec
 
 
 def giveway_argv(*args: str) -> list[str]:
@@ -37,30 +70,25 @@ def spawn(
     append: bool = True,
     cwd: Path | None = None,
     new_session: bool = True,
+    die_with_parent: bool = False,
+    stdin: int | None = None,
 ) -> subprocess.Popen:
     """Start ``argv`` with stdout and stderr into ``log`` (appended to, or truncated without
     ``append``); with ``log`` None into a pipe of text lines (``proc.stdout``), for a child
-    that says on it when it is ready."""
+    that says on it when it is ready. ``die_with_parent``: SIGTERM to the child when the
+    calling thread ends, the whole process with it (Linux only)."""
+    options: dict = {
+        "env": child_env(env),
+        "cwd": cwd,
+        "start_new_session": new_session,
+        "stdin": stdin,
+        "preexec_fn": _dies_with(os.getpid()) if die_with_parent else None,
+    }
     if log is None:
-        return subprocess.Popen(
-            argv,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env=child_env(env),
-            cwd=cwd,
-            start_new_session=new_session,
-        )
+        return subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **options)
     log.parent.mkdir(parents=True, exist_ok=True)
     with log.open("a" if append else "w") as out:
-        return subprocess.Popen(
-            argv,
-            stdout=out,
-            stderr=subprocess.STDOUT,
-            env=child_env(env),
-            cwd=cwd,
-            start_new_session=new_session,
-        )
+        return subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, **options)
 
 
 def free_port() -> int:
