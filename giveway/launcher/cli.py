@@ -87,6 +87,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--episode-timeout", type=float, default=600.0, help="[s] for one episode")
     parser.add_argument(
+        "--unresponsive-after",
+        type=float,
+        default=5.0,
+        help="[s] a running service's Diagnostics (1 Hz) or liveliness token may be missing before"
+        " it is taken as frozen and restarted",
+    )
+    parser.add_argument(
         "--secure",
         action="store_true",
         help="mutual TLS between all processes and access control in the routers "
@@ -146,6 +153,8 @@ class Launch:
         self.logdir = Path(args.logdir or tempfile.mkdtemp(prefix="giveway-up-"))
         self.stop_requested = threading.Event()
         self.alive: dict[str, bool] = {}
+        self._token_gone: dict[str, float] = {}  # liveliness name -> monotonic time it went
+        self.responsive: dict[str, bool] = {}  # liveliness name -> its Diagnostics come
         self.net: VehicleNet | None = None
         self.endpoints: dict[str, str] = {}
         self.pki: security.Pki | None = None
@@ -176,6 +185,7 @@ class Launch:
                 "pids": {n: c.pid for n, c in self.supervisor.children.items() if c.running},
                 "restarts": {n: c.restarts for n, c in self.supervisor.children.items()},
                 "alive": dict(self.alive),
+                "responsive": dict(self.responsive),
             }
             tmp = Path(self.args.state).with_suffix(".tmp")
             tmp.write_text(json.dumps(state, indent=1))
@@ -362,7 +372,8 @@ class Launch:
     def _start_health(self) -> None:
         # Health is watched from the computer that runs the episodes: what it sees is what counts.
         watch_from = self.placement.computer_of("bridge")
-        argv = [sys.executable, "-m", "giveway.launcher.health", "--watch"]
+        argv = [sys.executable, "-m", "giveway.launcher.health", "--watch",
+                "--silent-after", str(self.args.unresponsive_after)]
         self.supervisor.start(
             HEALTH,
             self._prefix(watch_from) + argv,
@@ -370,6 +381,7 @@ class Launch:
             env=self._client_env(watch_from, WATCHER),
         )
         threading.Thread(target=self._follow_health, daemon=True).start()
+        threading.Thread(target=self._watch_tokens, daemon=True).start()
 
     def _follow_health(self) -> None:
         path = self.logdir / "health.log"
@@ -388,10 +400,41 @@ class Launch:
                     change = json.loads(line)
                 except json.JSONDecodeError:
                     continue  # the watcher's own log lines
-                if self.alive.get(change["service"]) != change["alive"]:
+                if not isinstance(change, dict) or "service" not in change:
+                    continue
+                if "diagnostics" in change:
+                    self.responsive[change["service"]] = bool(change["diagnostics"])
+                    self._write_state()
+                if change.get("diagnostics") is False:
+                    silent = float(change.get("silent_s", self.args.unresponsive_after))
+                    self._unresponsive(change["service"], time.monotonic() - silent,
+                                       f"no Diagnostics for {silent:.1f} s")
+                if "alive" in change and self.alive.get(change["service"]) != change["alive"]:
                     self.alive[change["service"]] = change["alive"]
+                    if change["alive"]:
+                        self._token_gone.pop(change["service"], None)
+                    else:
+                        self._token_gone[change["service"]] = time.monotonic()
                     self.log.info("health", service=change["service"], alive=change["alive"])
                     self._write_state()
+
+    def _watch_tokens(self) -> None:
+        """A running service whose liveliness token has been gone for --unresponsive-after."""
+        limit = self.args.unresponsive_after
+        while not self.stop_requested.wait(min(0.25, limit / 4)):
+            now = time.monotonic()
+            for name, since in list(self._token_gone.items()):
+                if now - since >= limit:
+                    self._token_gone.pop(name, None)
+                    self._unresponsive(name, since, f"liveliness token gone for {now - since:.1f} s")
+
+    def _unresponsive(self, liveliness: str, since: float, why: str) -> None:
+        """Restart the service of ``liveliness`` if it went silent ``since`` (monotonic) while
+        running, that is after its current process started (not its last one's silence)."""
+        for service, spec in SERVICES.items():
+            child = self.supervisor.children.get(service)
+            if spec.liveliness == liveliness and child is not None and child.started_at < since:
+                self.supervisor.unresponsive(service, why)
 
     def _expected(self) -> list[str]:
         return [

@@ -91,3 +91,16 @@ def test_a_missing_netconvert_is_one_line_that_says_what_to_install(tmp_path: Pa
     assert len(errors) == 1, done.stderr
     assert "netconvert" in errors[0] and "pip install eclipse-sumo" in errors[0]
     assert not (tmp_path / "logs" / "router-main.log").exists()  # nothing was started
+
+
+def test_the_health_watcher_reports_a_service_silent_once_and_heard_again() -> None:
+    from giveway.launcher.health import Silence
+
+    silence = Silence(limit=2.0)
+    assert silence.heard_from("fsm", 0.0) is True
+    assert silence.heard_from("fsm", 1.0) is False
+    assert silence.gone_silent(2.5) == []
+    assert silence.gone_silent(3.5) == [("fsm", 2.5)]
+    assert silence.gone_silent(9.0) == []  # reported once
+    assert silence.heard_from("fsm", 9.5) is True  # heard again: a new silence can be reported
+    assert silence.gone_silent(12.0) == [("fsm", 2.5)]
