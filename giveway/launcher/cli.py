@@ -322,10 +322,14 @@ class Launch:
     def _make_pki(self) -> None:
         """Test certificates for every router, service and observer; TLS endpoints."""
         (self.logdir / "zenoh").mkdir(parents=True, exist_ok=True)
-        identities = [f"router-{c}" for c in self.placement.computers]
-        identities += [*security.SERVICE_IDS, *security.OBSERVERS]
-        addresses = [c.address for c in self.placement.computers.values()] if self.net else []
-        self.pki = security.make_pki(self.logdir / "pki", identities, addresses)
+        # each router's server certificate for the address it listens on, and only that
+        routers = {
+            f"router-{c}": [comp.address if self.net else "127.0.0.1"]
+            for c, comp in self.placement.computers.items()
+        }
+        self.pki = security.make_pki(
+            self.logdir / "pki", [*security.SERVICE_IDS, *security.OBSERVERS], routers
+        )
         self.endpoints = {c: "tls/" + e.split("/", 1)[1] for c, e in self.endpoints.items()}
 
     def _start_routers(self) -> None:
