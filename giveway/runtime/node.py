@@ -25,6 +25,7 @@ from giveway.runtime.diagnostics import DiagnosticsBook
 from giveway.runtime.log import Logger
 from giveway.runtime.ordering import SeqOrder
 from giveway.runtime.publisher import Publisher, counter_name, initial_seq
+from giveway.runtime.tls import EXPLAIN_AFTER_S, explain, tls_files
 from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode, stream_version
 from giveway.schemas.registry import QUERIES, Stream
 from giveway.schemas.v1 import Diagnostics
@@ -96,11 +97,34 @@ class Node:
         self._stop = threading.Event()
         self._entities: list[Any] = []
         self._threads: list[threading.Thread] = []
-        self.session = zenoh.open(zenoh_config(self.runtime))
+        opened = threading.Event()
+        self._explain_tls(opened)
+        self.session = zenoh.open(zenoh_config(self.runtime))  # a client waits here for its router
+        opened.set()
         self._token = self.session.liveliness().declare_token(self.keys.liveliness(service))
         self._diag_pub = self.session.declare_publisher(self.keys.diagnostics(service))
         self._diag_seq = itertools.count(initial_seq())
         self.every(self.runtime.diagnostics_period, self.publish_diagnostics)
+
+    def _explain_tls(self, opened: threading.Event) -> None:
+        """A client whose session has not opened within EXPLAIN_AFTER_S over TLS: log once
+        per reason why a handshake with each endpoint fails (giveway.runtime.tls), as Zenoh
+        only retries and the refusing router says nothing."""
+        endpoints = [e for e in self.runtime.connect if e.startswith("tls/")]
+        files = tls_files(self.runtime.zenoh_file) if endpoints else None
+        if files is None:
+            return
+
+        def watch() -> None:
+            said: set[str] = set()
+            while not opened.wait(EXPLAIN_AFTER_S if not said else 30.0):
+                for endpoint in endpoints:
+                    why = explain(endpoint, files)
+                    if why is not None and why not in said:
+                        said.add(why)
+                        self.log.error("tls_refused", endpoint=endpoint, why=why)
+
+        threading.Thread(target=watch, name=f"{self.service}-tls", daemon=True).start()
 
     # -- streams ---------------------------------------------------------------
     def publisher(self, path: str, *, major: int | None = None) -> Publisher:
