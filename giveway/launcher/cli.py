@@ -4,8 +4,11 @@ Every computer of the placement gets a router; its services are Zenoh clients of
 that router. Without ``--netns`` all computers share this machine's loopback (one
 free port per router); with ``--netns`` (root) each computer is a network
 namespace on a private switch, so a multi-computer deployment runs on one machine.
-Crashed services are restarted with backoff; liveliness shows which are up;
-Ctrl-C stops services, then routers, then removes the namespaces.
+Crashed services are restarted with backoff, and so are frozen ones (their Diagnostics or
+liveliness token stopped while the process still exists); liveliness shows which are up;
+Ctrl-C stops services, then routers, then removes the namespaces. Killed outright, the
+launcher takes its children with it and a watchdog removes what is left
+(giveway.launcher.instance; ``giveway down`` does the same by hand).
 """
 
 import argparse
