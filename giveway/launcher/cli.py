@@ -4,12 +4,16 @@ Every computer of the placement gets a router; its services are Zenoh clients of
 that router. Without ``--netns`` all computers share this machine's loopback (one
 free port per router); with ``--netns`` (root) each computer is a network
 namespace on a private switch, so a multi-computer deployment runs on one machine.
-Crashed services are restarted with backoff; liveliness shows which are up;
-Ctrl-C stops services, then routers, then removes the namespaces.
+Crashed services are restarted with backoff, and so are frozen ones (their Diagnostics or
+liveliness token stopped while the process still exists); liveliness shows which are up;
+Ctrl-C stops services, then routers, then removes the namespaces. Killed outright, the
+launcher takes its children with it and a watchdog removes what is left
+(giveway.launcher.instance; ``giveway down`` does the same by hand).
 """
 
 import argparse
 import json
+import os
 import signal
 import sys
 import tempfile
@@ -18,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from giveway.launcher import processes, security
+from giveway.launcher import instance, processes, security
 from giveway.launcher.compose import compose_yaml
 from giveway.launcher.health import WATCHER
 from giveway.launcher.netns import NetnsError, VehicleNet
@@ -34,6 +38,11 @@ from giveway.launcher.supervisor import Backoff, Supervisor
 from giveway.runtime.log import Logger
 
 DEFAULT_PLACEMENT = DEPLOY / "placement" / "single.yaml"
+NOT_SECURE = (
+    "this placement spans several computers and runs without --secure: a message's source is a"
+    " claim, not an identity, so anything that reaches a router can publish any stream as any"
+    " service (deploy/README.md, 'Without --secure')"
+)
 ZENOH = DEPLOY / "zenoh"
 HEALTH = "health"
 
@@ -46,6 +55,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--netns", action="store_true", help="one network namespace per computer (needs root)"
+    )
+    parser.add_argument(
+        "--name",
+        default="",
+        help="to run one placement more than once at a time: a name for this launch (give it to"
+        " `giveway down` too)",
     )
     parser.add_argument(
         "--episodes",
@@ -75,6 +90,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--episode-timeout", type=float, default=600.0, help="[s] for one episode")
     parser.add_argument(
+        "--unresponsive-after",
+        type=float,
+        default=5.0,
+        help="[s] a running service's Diagnostics (1 Hz) or liveliness token may be missing before"
+        " it is taken as frozen and restarted",
+    )
+    parser.add_argument(
         "--secure",
         action="store_true",
         help="mutual TLS between all processes and access control in the routers "
@@ -103,17 +125,26 @@ def run(args: argparse.Namespace) -> int:
     if args.print_compose:
         sys.stdout.write(compose_yaml(placement, Path(args.placement).name, args.computer))
         return 0
-    if args.prepare_scenario:
-        from giveway.launcher.scenario import prepare
+    from giveway.launcher.scenario import ScenarioError, prepare
 
-        log.info(
-            "scenario_ready", net=str(prepare(args.prepare_scenario, args.scenario, args.seed))
-        )
+    if args.prepare_scenario:
+        try:
+            net = prepare(args.prepare_scenario, args.scenario, args.seed)
+        except ScenarioError as exc:
+            log.error("scenario_failed", error=str(exc))
+            return 2
+        log.info("scenario_ready", net=str(net))
         return 0
     try:
         return Launch(placement, args, log).run()
     except NetnsError as exc:
         log.error("netns_failed", error=str(exc))
+        return 2
+    except ScenarioError as exc:
+        log.error("scenario_failed", error=str(exc))
+        return 2
+    except instance.AlreadyRunning as exc:
+        log.error("already_running", error=str(exc))
         return 2
 
 
@@ -125,10 +156,16 @@ class Launch:
         self.logdir = Path(args.logdir or tempfile.mkdtemp(prefix="giveway-up-"))
         self.stop_requested = threading.Event()
         self.alive: dict[str, bool] = {}
+        self._token_gone: dict[str, float] = {}  # liveliness name -> monotonic time it went
+        self.responsive: dict[str, bool] = {}  # liveliness name -> its Diagnostics come
         self.net: VehicleNet | None = None
         self.endpoints: dict[str, str] = {}
         self.pki: security.Pki | None = None
-        self.supervisor = Supervisor(Backoff(), on_event=self._on_event)
+        # every process of this launch carries its tag (giveway.launcher.instance)
+        self.tag = instance.tag_of(args.placement, args.name)
+        self.watchdog: Any = None
+        self._watchdog_pipe: int | None = None
+        self.supervisor = Supervisor(Backoff(), on_event=self._on_event, env={instance.MARK: self.tag})
         self._state_lock = threading.Lock()
 
     # -- bookkeeping -----------------------------------------------------------------
@@ -141,6 +178,8 @@ class Launch:
             return
         with self._state_lock:
             state = {
+                "tag": self.tag,
+                "watchdog": self.watchdog.pid if self.watchdog else None,
                 "logdir": str(self.logdir),
                 "endpoints": self.endpoints,
                 "switch": self.net.switch if self.net else None,
@@ -149,6 +188,7 @@ class Launch:
                 "pids": {n: c.pid for n, c in self.supervisor.children.items() if c.running},
                 "restarts": {n: c.restarts for n, c in self.supervisor.children.items()},
                 "alive": dict(self.alive),
+                "responsive": dict(self.responsive),
             }
             tmp = Path(self.args.state).with_suffix(".tmp")
             tmp.write_text(json.dumps(state, indent=1))
@@ -166,6 +206,8 @@ class Launch:
             )
         return {
             "GIVEWAY_VEHICLE": self.placement.vehicle,
+            # each stream only from the producer the registry names (a claim without --secure)
+            "GIVEWAY_CHECK_SOURCES": "1",
             "GIVEWAY_ZENOH_MODE": "client",
             "GIVEWAY_ZENOH_CONNECT": self.endpoints[computer],
             "GIVEWAY_ZENOH_CONFIG": str(config),
@@ -191,7 +233,10 @@ class Launch:
             logdir=str(self.logdir),
             computers=json.dumps(self.placement.summary()),
         )
+        if len(self.placement.computers) > 1 and not self.args.secure:
+            self.log.warning("not_secure", why=NOT_SECURE)
         try:
+            self._claim()
             self._bring_up()
             if not self._wait_ready():
                 return 1
@@ -202,11 +247,49 @@ class Launch:
         finally:
             self._shut_down()
 
+    def _claim(self) -> None:
+        """Refuse while this placement (and name) runs; reclaim what a dead launch of it left;
+        start the watchdog that cleans up after this one if it dies."""
+        running = instance.running_launcher(self.tag)
+        if running is not None:
+            raise instance.AlreadyRunning(
+                f"{self.args.placement} already runs (launcher pid {running.pid}): stop it with"
+                f" `giveway down --placement {self.args.placement}"
+                + (f" --name {self.args.name}`" if self.args.name else "`")
+                + ", or start this one with another --name"
+            )
+        left = instance.clean(self.tag)
+        if left["processes"] or left["namespaces"]:
+            self.log.warning("reclaimed", processes=len(left["processes"]),
+                             namespaces=",".join(left["namespaces"]) or "none")
+        self.watchdog, self._watchdog_pipe = instance.start_watchdog(self.tag, self.logdir / "watchdog.log")
+        me, dog = instance.Proc.of(os.getpid()), instance.Proc.of(self.watchdog.pid)
+        instance.write_record(self.tag, {
+            "placement": str(Path(self.args.placement).resolve()),
+            "name": self.args.name,
+            "logdir": str(self.logdir),
+            "launcher": {"pid": me.pid, "start": me.start} if me else None,
+            "watchdog": {"pid": dog.pid, "start": dog.start} if dog else None,
+        })
+
+    def _release(self) -> None:
+        """A clean end: the watchdog is told so and ends without cleaning anything."""
+        if self.watchdog is None:
+            return
+        try:
+            os.write(self._watchdog_pipe, b"exit\n")
+        except OSError:
+            pass
+        os.close(self._watchdog_pipe)
+        try:
+            self.watchdog.wait(timeout=10)
+        except Exception:
+            self.watchdog.kill()
+        instance.remove_record(self.tag, os.getpid())
+
     def _bring_up(self) -> None:
-        self._open_network()
-        if self.args.secure:
-            self._make_pki()
-        # Scenario network first: the map service serves it.
+        # Scenario network first, before anything runs: the map service serves it, and a
+        # scenario that cannot be built (no netconvert) stops the launch with the reason.
         self.values = {
             "scenario": self.args.scenario,
             "seed": str(self.args.seed),
@@ -219,6 +302,9 @@ class Launch:
         self.values["map_file"] = str(
             prepare(self.logdir / "scenario", self.args.scenario, self.args.seed)
         )
+        self._open_network()
+        if self.args.secure:
+            self._make_pki()
         self._start_routers()
         self._start_services()
         self._start_health()
@@ -226,7 +312,7 @@ class Launch:
     def _open_network(self) -> None:
         """The namespaces with ``--netns``, and every computer's router endpoint."""
         if self.args.netns:
-            self.net = VehicleNet(self.placement)
+            self.net = VehicleNet(self.placement, tag=self.tag)
             self.net.up()
             self.endpoints = {
                 c: self.placement.router_endpoint(c) for c in self.placement.computers
@@ -239,10 +325,14 @@ class Launch:
     def _make_pki(self) -> None:
         """Test certificates for every router, service and observer; TLS endpoints."""
         (self.logdir / "zenoh").mkdir(parents=True, exist_ok=True)
-        identities = [f"router-{c}" for c in self.placement.computers]
-        identities += [*security.SERVICE_IDS, *security.OBSERVERS]
-        addresses = [c.address for c in self.placement.computers.values()] if self.net else []
-        self.pki = security.make_pki(self.logdir / "pki", identities, addresses)
+        # each router's server certificate for the address it listens on, and only that
+        routers = {
+            f"router-{c}": [comp.address if self.net else "127.0.0.1"]
+            for c, comp in self.placement.computers.items()
+        }
+        self.pki = security.make_pki(
+            self.logdir / "pki", [*security.SERVICE_IDS, *security.OBSERVERS], routers
+        )
         self.endpoints = {c: "tls/" + e.split("/", 1)[1] for c, e in self.endpoints.items()}
 
     def _start_routers(self) -> None:
@@ -262,6 +352,17 @@ class Launch:
                 log=self.logdir / f"router-{computer}.log",
             )
 
+    def _service_argv(self, service: str) -> list[str]:
+        """``giveway <service> ...``; with episodes, after the closed loop's settings (those of
+        ``giveway eval``: giveway/sim/closed_loop.yaml)."""
+        argv = service_argv(service, self.values)
+        if self.args.episodes > 0:
+            from giveway.sim import closed_loop
+
+            flags = closed_loop.load().flags(lockstep=self.args.clock == "lockstep")
+            argv += flags.get(service, ())
+        return processes.giveway_argv(*argv)
+
     def _start_services(self) -> None:
         """Every service but the episodes' bridge, a client of its computer's router."""
         for computer, comp in self.placement.computers.items():
@@ -270,7 +371,7 @@ class Launch:
                     continue
                 self.supervisor.start(
                     service,
-                    self._prefix(computer) + processes.giveway_argv(*service_argv(service, self.values)),
+                    self._prefix(computer) + self._service_argv(service),
                     log=self.logdir / f"{service}.log",
                     env=self._client_env(computer, SERVICES[service].liveliness),
                 )
@@ -278,7 +379,8 @@ class Launch:
     def _start_health(self) -> None:
         # Health is watched from the computer that runs the episodes: what it sees is what counts.
         watch_from = self.placement.computer_of("bridge")
-        argv = [sys.executable, "-m", "giveway.launcher.health", "--watch"]
+        argv = [sys.executable, "-m", "giveway.launcher.health", "--watch",
+                "--silent-after", str(self.args.unresponsive_after)]
         self.supervisor.start(
             HEALTH,
             self._prefix(watch_from) + argv,
@@ -286,6 +388,7 @@ class Launch:
             env=self._client_env(watch_from, WATCHER),
         )
         threading.Thread(target=self._follow_health, daemon=True).start()
+        threading.Thread(target=self._watch_tokens, daemon=True).start()
 
     def _follow_health(self) -> None:
         path = self.logdir / "health.log"
@@ -304,10 +407,41 @@ class Launch:
                     change = json.loads(line)
                 except json.JSONDecodeError:
                     continue  # the watcher's own log lines
-                if self.alive.get(change["service"]) != change["alive"]:
+                if not isinstance(change, dict) or "service" not in change:
+                    continue
+                if "diagnostics" in change:
+                    self.responsive[change["service"]] = bool(change["diagnostics"])
+                    self._write_state()
+                if change.get("diagnostics") is False:
+                    silent = float(change.get("silent_s", self.args.unresponsive_after))
+                    self._unresponsive(change["service"], time.monotonic() - silent,
+                                       f"no Diagnostics for {silent:.1f} s")
+                if "alive" in change and self.alive.get(change["service"]) != change["alive"]:
                     self.alive[change["service"]] = change["alive"]
+                    if change["alive"]:
+                        self._token_gone.pop(change["service"], None)
+                    else:
+                        self._token_gone[change["service"]] = time.monotonic()
                     self.log.info("health", service=change["service"], alive=change["alive"])
                     self._write_state()
+
+    def _watch_tokens(self) -> None:
+        """A running service whose liveliness token has been gone for --unresponsive-after."""
+        limit = self.args.unresponsive_after
+        while not self.stop_requested.wait(min(0.25, limit / 4)):
+            now = time.monotonic()
+            for name, since in list(self._token_gone.items()):
+                if now - since >= limit:
+                    self._token_gone.pop(name, None)
+                    self._unresponsive(name, since, f"liveliness token gone for {now - since:.1f} s")
+
+    def _unresponsive(self, liveliness: str, since: float, why: str) -> None:
+        """Restart the service of ``liveliness`` if it went silent ``since`` (monotonic) while
+        running, that is after its current process started (not its last one's silence)."""
+        for service, spec in SERVICES.items():
+            child = self.supervisor.children.get(service)
+            if spec.liveliness == liveliness and child is not None and child.started_at < since:
+                self.supervisor.unresponsive(service, why)
 
     def _expected(self) -> list[str]:
         return [
@@ -400,4 +534,5 @@ class Launch:
         self.supervisor.stop([services, [HEALTH], routers])
         if self.net is not None:
             self.net.down()
+        self._release()
         self.log.info("down", logdir=str(self.logdir))
