@@ -61,14 +61,14 @@ def test_up_restarts_a_killed_service_and_stops_cleanly(processes, tmp_path: Pat
     assert wait_until(lambda: _state(state)["alive"].get("yield_decider") is False, timeout=5), (
         "the killed decider's liveliness token did not go away"
     )
-    assert wait_until(lambda: _state(state)["alive"].get("yield_decider") is True, timeout=10), (
-        "the decider did not come back"
+    assert wait_until(lambda: _state(state)["alive"].get("yield_decider") is True, timeout=30), (
+        f"the decider did not come back {time.monotonic() - killed_at:.1f} s after the kill"
     )
-    recovered = time.monotonic() - killed_at
     assert _state(state)["pids"]["decider"] != victim
     assert _state(state)["restarts"]["decider"] == 1
-    # The bound: restart delay 0.1 s plus the interpreter's start (measured ~0.5 s here).
-    assert recovered < 2.0, f"recovery took {recovered:.1f} s"
+    # Restarted after the supervisor's first delay; how long the new process then takes to
+    # come alive is the machine's speed (a figure, not a test: 0.5 s idle, 7 s at load 20).
+    assert "crashed process=decider" in processes.log_of(up) and "restart_in=0.1" in processes.log_of(up)
 
     up.send_signal(signal.SIGINT)
     assert up.wait(timeout=20) == 0
