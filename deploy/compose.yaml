@@ -2,32 +2,51 @@
 #   giveway up --placement deploy/placement/three-computers.yaml \
 #     --print-compose > deploy/compose.yaml
 # Do not edit: tests/unit/test_deploy_compose.py fails when it and the placement differ.
-name: giveway-ego
+# Project name: giveway-ego (COMPOSE_PROJECT_NAME in deploy/.env, or -p giveway-ego).
+# Images: deploy/Dockerfile; base image GIVEWAY_BASE_IMAGE (default python:3.11-slim).
 services:
   router-sensing:
-    image: eclipse/zenoh:1.10.2
-    command:
-    - -c
-    - /etc/zenoh/router.json5
-    - -l
-    - tcp/10.77.0.11:7447
-    - -e
-    - tcp/10.77.0.12:7447
-    - -e
-    - tcp/10.77.0.13:7447
-    environment:
-      RUST_LOG: info
-    volumes:
-    - ./zenoh/router.json5:/etc/zenoh/router.json5:ro
-    restart: unless-stopped
-    networks:
-      vehicle:
-        ipv4_address: 10.77.0.11
-  scenario:
     image: giveway:0.1.0
     build:
       context: ..
       dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
+    command:
+    - router
+    - --zenoh
+    - /etc/giveway/zenoh/router.json5
+    - --listen
+    - tcp/10.77.0.11:7447
+    - --connect
+    - tcp/10.77.0.12:7447
+    - --connect
+    - tcp/10.77.0.13:7447
+    volumes:
+    - ./zenoh:/etc/giveway/zenoh:ro
+    restart: unless-stopped
+    networks:
+      vehicle:
+        ipv4_address: 10.77.0.11
+    healthcheck:
+      test:
+      - CMD
+      - python
+      - -c
+      - import socket; socket.create_connection(('10.77.0.11', 7447), 2).close()
+      interval: 5s
+      timeout: 4s
+      retries: 3
+      start_period: 30s
+  scenario:
+    image: giveway-sim:0.1.0
+    build:
+      context: ..
+      dockerfile: deploy/Dockerfile
+      target: sim
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
     - up
     - --prepare-scenario
@@ -45,6 +64,9 @@ services:
     build:
       context: ..
       dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
     - map
     - serve
@@ -83,6 +105,9 @@ services:
     build:
       context: ..
       dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
     - prediction
     - serve
@@ -114,29 +139,47 @@ services:
       retries: 3
       start_period: 30s
   router-planning:
-    image: eclipse/zenoh:1.10.2
+    image: giveway:0.1.0
+    build:
+      context: ..
+      dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
-    - -c
-    - /etc/zenoh/router.json5
-    - -l
+    - router
+    - --zenoh
+    - /etc/giveway/zenoh/router.json5
+    - --listen
     - tcp/10.77.0.12:7447
-    - -e
+    - --connect
     - tcp/10.77.0.11:7447
-    - -e
+    - --connect
     - tcp/10.77.0.13:7447
-    environment:
-      RUST_LOG: info
     volumes:
-    - ./zenoh/router.json5:/etc/zenoh/router.json5:ro
+    - ./zenoh:/etc/giveway/zenoh:ro
     restart: unless-stopped
     networks:
       vehicle:
         ipv4_address: 10.77.0.12
+    healthcheck:
+      test:
+      - CMD
+      - python
+      - -c
+      - import socket; socket.create_connection(('10.77.0.12', 7447), 2).close()
+      interval: 5s
+      timeout: 4s
+      retries: 3
+      start_period: 30s
   decider:
     image: giveway:0.1.0
     build:
       context: ..
       dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
     - decider
     - serve
@@ -168,29 +211,47 @@ services:
       retries: 3
       start_period: 30s
   router-control:
-    image: eclipse/zenoh:1.10.2
+    image: giveway:0.1.0
+    build:
+      context: ..
+      dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
-    - -c
-    - /etc/zenoh/router.json5
-    - -l
+    - router
+    - --zenoh
+    - /etc/giveway/zenoh/router.json5
+    - --listen
     - tcp/10.77.0.13:7447
-    - -e
+    - --connect
     - tcp/10.77.0.11:7447
-    - -e
+    - --connect
     - tcp/10.77.0.12:7447
-    environment:
-      RUST_LOG: info
     volumes:
-    - ./zenoh/router.json5:/etc/zenoh/router.json5:ro
+    - ./zenoh:/etc/giveway/zenoh:ro
     restart: unless-stopped
     networks:
       vehicle:
         ipv4_address: 10.77.0.13
+    healthcheck:
+      test:
+      - CMD
+      - python
+      - -c
+      - import socket; socket.create_connection(('10.77.0.13', 7447), 2).close()
+      interval: 5s
+      timeout: 4s
+      retries: 3
+      start_period: 30s
   fsm:
     image: giveway:0.1.0
     build:
       context: ..
       dockerfile: deploy/Dockerfile
+      target: runtime
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
     - fsm
     - serve
@@ -222,10 +283,13 @@ services:
       retries: 3
       start_period: 30s
   bridge:
-    image: giveway:0.1.0
+    image: giveway-sim:0.1.0
     build:
       context: ..
       dockerfile: deploy/Dockerfile
+      target: sim
+      args:
+        BASE: ${GIVEWAY_BASE_IMAGE:-python:3.11-slim}
     command:
     - bridge
     - --scenario

@@ -89,6 +89,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--computer", help="with --print-compose: only this computer (host networking)"
     )
     parser.add_argument(
+        "--zenohd",
+        action="store_true",
+        help="with --print-compose: routers from the eclipse/zenoh image (needs a registry)",
+    )
+    parser.add_argument(
         "--prepare-scenario", metavar="DIR", help="build the scenario's network into DIR and exit"
     )
 
@@ -101,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
         log.error("bad_placement", error=str(exc))
         return 2
     if args.print_compose:
-        sys.stdout.write(compose_yaml(placement, Path(args.placement).name, args.computer))
+        sys.stdout.write(
+            compose_yaml(placement, Path(args.placement).name, args.computer, zenohd=args.zenohd)
+        )
         return 0
     if args.prepare_scenario:
         from giveway.launcher.scenario import prepare

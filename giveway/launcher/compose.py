@@ -9,6 +9,13 @@ its placement address on a compose network with the placement's subnet, so the
 router mesh and every service's endpoint are the ones of the real vehicle. With
 ``computer`` the file is for that one computer (host networking: the address is
 the computer's own).
+
+The file is one both compose generations read: no top-level ``name`` (compose v1
+rejects it; the project name comes from ``deploy/.env`` or ``-p``). Routers are
+``giveway router`` from the project's runtime image, so nothing is pulled from a
+registry; ``zenohd=True`` uses the ``eclipse/zenoh`` image instead, whose flags differ.
+The scenario job and the bridge run SUMO and use the ``sim`` image; the others the
+``runtime`` image (deploy/Dockerfile's two targets).
 """
 
 import ipaddress
@@ -19,7 +26,10 @@ import yaml
 from giveway.launcher.placement import SERVICES, Placement, service_argv
 
 ZENOH_IMAGE = "eclipse/zenoh:1.10.2"  # same release as the eclipse-zenoh Python package
-IMAGE = "giveway:0.1.0"
+IMAGE = "giveway:0.1.0"  # the Dockerfile's runtime target: services and routers, no SUMO
+SIM_IMAGE = "giveway-sim:0.1.0"  # its sim target: with SUMO, for the scenario job and the bridge
+BASE_ARG = "${GIVEWAY_BASE_IMAGE:-python:3.11-slim}"  # deploy/offline-image.sh makes a local one
+ROUTER_CONFIG = "router.json5"
 SCENARIO_DIR = "/var/lib/giveway/scenario"
 ZENOH_DIR = "/etc/giveway/zenoh"
 SCENARIO_JOB = "scenario"  # one-shot: builds the network the map serves and the bridge drives
@@ -35,7 +45,24 @@ def container_values(scenario: dict[str, str] | None = None) -> dict[str, str]:
     }
 
 
-def compose_dict(placement: Placement, computer: str | None = None) -> dict[str, Any]:
+def project_name(placement: Placement, computer: str | None = None) -> str:
+    """The compose project: ``COMPOSE_PROJECT_NAME`` in deploy/.env, or ``-p``."""
+    return f"giveway-{placement.vehicle}" + (f"-{computer}" if computer else "")
+
+
+def build_section(target: str) -> dict[str, Any]:
+    """The build section of an image: one Dockerfile, its base image from the environment."""
+    return {
+        "context": "..",
+        "dockerfile": "deploy/Dockerfile",
+        "target": target,
+        "args": {"BASE": BASE_ARG},
+    }
+
+
+def compose_dict(
+    placement: Placement, computer: str | None = None, *, zenohd: bool = False
+) -> dict[str, Any]:
     names = [computer] if computer else list(placement.computers)
     if computer is not None and computer not in placement.computers:
         raise KeyError(
@@ -46,7 +73,7 @@ def compose_dict(placement: Placement, computer: str | None = None) -> dict[str,
     services: dict[str, Any] = {}
     for name in names:
         comp = placement.computers[name]
-        services[f"router-{name}"] = _router_entry(placement, name, host_net=host_net)
+        services[f"router-{name}"] = _router_entry(placement, name, host_net=host_net, zenohd=zenohd)
         if any(s in ("map", "bridge") for s in comp.services) and SCENARIO_JOB not in services:
             services[SCENARIO_JOB] = _scenario_job(values)
         for service in comp.services:
@@ -54,7 +81,6 @@ def compose_dict(placement: Placement, computer: str | None = None) -> dict[str,
                 placement, name, service, names=names, values=values, host_net=host_net
             )
     doc: dict[str, Any] = {
-        "name": f"giveway-{placement.vehicle}" + (f"-{computer}" if computer else ""),
         "services": services,
         "volumes": {"scenario": {}},
     }
@@ -71,28 +97,57 @@ def _networking(address: str, *, host_net: bool) -> dict[str, Any]:
     return {"networks": {"vehicle": {"ipv4_address": address}}}
 
 
-def _router_entry(placement: Placement, name: str, *, host_net: bool) -> dict[str, Any]:
+def _router_entry(
+    placement: Placement, name: str, *, host_net: bool, zenohd: bool = False
+) -> dict[str, Any]:
     """The Zenoh router container of computer ``name``, linked to its peers' routers."""
     comp = placement.computers[name]
     listen = f"tcp/{'0.0.0.0' if host_net else comp.address}:{placement.zenoh_port}"
-    command = ["-c", "/etc/zenoh/router.json5", "-l", listen]
-    for other in placement.peers_of(name):
-        command += ["-e", placement.router_endpoint(other)]
+    peers = [placement.router_endpoint(other) for other in placement.peers_of(name)]
+    if zenohd:
+        command = ["-c", f"/etc/zenoh/{ROUTER_CONFIG}", "-l", listen]
+        for endpoint in peers:
+            command += ["-e", endpoint]
+        return {
+            "image": ZENOH_IMAGE,
+            "command": command,
+            "environment": {"RUST_LOG": "info"},
+            "volumes": [f"./zenoh/{ROUTER_CONFIG}:/etc/zenoh/{ROUTER_CONFIG}:ro"],
+            "restart": "unless-stopped",
+            **_networking(comp.address, host_net=host_net),
+        }
+    command = ["router", "--zenoh", f"{ZENOH_DIR}/{ROUTER_CONFIG}", "--listen", listen]
+    for endpoint in peers:
+        command += ["--connect", endpoint]
+    # Healthy once it accepts connections on its own endpoint.
+    probe = ("127.0.0.1" if host_net else comp.address, placement.zenoh_port)
     return {
-        "image": ZENOH_IMAGE,
+        "image": IMAGE,
+        "build": build_section("runtime"),
         "command": command,
-        "environment": {"RUST_LOG": "info"},
-        "volumes": ["./zenoh/router.json5:/etc/zenoh/router.json5:ro"],
+        "volumes": [f"./zenoh:{ZENOH_DIR}:ro"],
         "restart": "unless-stopped",
         **_networking(comp.address, host_net=host_net),
+        "healthcheck": {
+            "test": [
+                "CMD",
+                "python",
+                "-c",
+                f"import socket; socket.create_connection({probe!r}, 2).close()",
+            ],
+            "interval": "5s",
+            "timeout": "4s",
+            "retries": 3,
+            "start_period": "30s",
+        },
     }
 
 
 def _scenario_job(values: dict[str, str]) -> dict[str, Any]:
     """The one-shot container that builds the scenario's network into the shared volume."""
     return {
-        "image": IMAGE,
-        "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
+        "image": SIM_IMAGE,
+        "build": build_section("sim"),
         "command": [
             "up",
             "--prepare-scenario",
@@ -128,9 +183,10 @@ def _service_entry(
         for other in (s for n in names for s in placement.computers[n].services):
             if not SERVICES[other].episodic:
                 depends[other] = {"condition": "service_healthy"}
+    sim = service == "bridge"
     entry: dict[str, Any] = {
-        "image": IMAGE,
-        "build": {"context": "..", "dockerfile": "deploy/Dockerfile"},
+        "image": SIM_IMAGE if sim else IMAGE,
+        "build": build_section("sim" if sim else "runtime"),
         "command": service_argv(service, values),
         "environment": {
             "GIVEWAY_VEHICLE": placement.vehicle,
@@ -186,11 +242,23 @@ HEADER = (
     "#   giveway up --placement deploy/placement/{placement} \\\n"
     "#     --print-compose > deploy/compose.yaml\n"
     "# Do not edit: tests/unit/test_deploy_compose.py fails when it and the placement differ.\n"
+    "# Project name: {project} (COMPOSE_PROJECT_NAME in deploy/.env, or -p {project}).\n"
+    "# Images: deploy/Dockerfile; base image GIVEWAY_BASE_IMAGE (default python:3.11-slim).\n"
 )
 
 
-def compose_yaml(placement: Placement, placement_name: str, computer: str | None = None) -> str:
+def compose_yaml(
+    placement: Placement,
+    placement_name: str,
+    computer: str | None = None,
+    *,
+    zenohd: bool = False,
+) -> str:
     body = yaml.safe_dump(
-        compose_dict(placement, computer), sort_keys=False, default_flow_style=False, width=120
+        compose_dict(placement, computer, zenohd=zenohd),
+        sort_keys=False,
+        default_flow_style=False,
+        width=120,
     )
-    return HEADER.format(placement=placement_name) + body
+    header = HEADER.format(placement=placement_name, project=project_name(placement, computer))
+    return header + body

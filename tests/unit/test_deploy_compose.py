@@ -1,13 +1,24 @@
 """deploy/compose.yaml is generated from the placement: same services, commands, configs."""
 
 import json
+import os
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
 import zenoh
 
-from giveway.launcher.compose import ZENOH_IMAGE, compose_dict, compose_yaml
+from giveway.launcher.compose import (
+    BASE_ARG,
+    IMAGE,
+    SIM_IMAGE,
+    ZENOH_IMAGE,
+    compose_dict,
+    compose_yaml,
+    project_name,
+)
 from giveway.launcher.placement import SERVICES, load_placement, service_argv
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
@@ -34,13 +45,19 @@ def test_compose_runs_the_placement(name: str) -> None:
     placement = load_placement(DEPLOY / "placement" / name)
     doc = compose_dict(placement)
     services = doc["services"]
+    assert "name" not in doc, "compose v1 rejects a top-level name"
     for computer, comp in placement.computers.items():
         router = services[f"router-{computer}"]
-        assert router["image"] == ZENOH_IMAGE
+        assert router["image"] == IMAGE, "routers are `giveway router` from the runtime image"
+        assert router["build"]["target"] == "runtime"
+        assert router["command"][:3] == ["router", "--zenoh", "/etc/giveway/zenoh/router.json5"]
         assert router["restart"] == "unless-stopped"
         assert router["networks"]["vehicle"]["ipv4_address"] == comp.address
-        connects = [router["command"][i + 1] for i, a in enumerate(router["command"]) if a == "-e"]
+        command = router["command"]
+        assert command[command.index("--listen") + 1] == placement.router_endpoint(computer)
+        connects = [command[i + 1] for i, a in enumerate(command) if a == "--connect"]
         assert connects == [placement.router_endpoint(o) for o in placement.peers_of(computer)]
+        assert comp.address in router["healthcheck"]["test"][-1]
         for service in comp.services:
             entry = services[service]
             spec = SERVICES[service]
@@ -65,6 +82,78 @@ def test_compose_runs_the_placement(name: str) -> None:
     ]
     assert len(addresses) == len(set(addresses)), "two containers share an address"
     assert doc["networks"]["vehicle"]["ipam"]["config"][0]["subnet"] == placement.subnet
+
+
+def test_zenohd_routers_are_an_option() -> None:
+    placement = load_placement(DEPLOY / "placement" / COMPOSE_PLACEMENT)
+    services = compose_dict(placement, zenohd=True)["services"]
+    for computer in placement.computers:
+        router = services[f"router-{computer}"]
+        assert router["image"] == ZENOH_IMAGE and "build" not in router
+        command = router["command"]
+        assert command[:2] == ["-c", "/etc/zenoh/router.json5"]
+        assert [command[i + 1] for i, a in enumerate(command) if a == "-e"] == [
+            placement.router_endpoint(o) for o in placement.peers_of(computer)
+        ]
+
+
+def test_images_and_build_sections() -> None:
+    """SUMO only where it runs: the scenario job and the bridge; one Dockerfile, BASE from the env."""
+    doc = yaml.safe_load((DEPLOY / "compose.yaml").read_text())
+    for name, svc in doc["services"].items():
+        sim = name in ("scenario", "bridge")
+        assert svc["image"] == (SIM_IMAGE if sim else IMAGE), name
+        assert svc["build"] == {
+            "context": "..",
+            "dockerfile": "deploy/Dockerfile",
+            "target": "sim" if sim else "runtime",
+            "args": {"BASE": BASE_ARG},
+        }, name
+    assert BASE_ARG == "${GIVEWAY_BASE_IMAGE:-python:3.11-slim}"
+
+
+def test_project_name_comes_from_the_env_file() -> None:
+    placement = load_placement(DEPLOY / "placement" / COMPOSE_PLACEMENT)
+    env = dict(
+        line.split("=", 1) for line in (DEPLOY / ".env").read_text().splitlines() if "=" in line
+    )
+    assert env["COMPOSE_PROJECT_NAME"] == project_name(placement) == "giveway-ego"
+    assert f"-p {project_name(placement)}" in (DEPLOY / "compose.yaml").read_text()
+
+
+def _installed_composes() -> list[tuple[str, list[str] | None]]:
+    """(name, argv or None when that compose is not installed), for both generations."""
+    v2 = None
+    if shutil.which("docker"):
+        probe = subprocess.run(["docker", "compose", "version"], capture_output=True, timeout=30)
+        v2 = ["docker", "compose"] if probe.returncode == 0 else None
+    v1 = [shutil.which("docker-compose")] if shutil.which("docker-compose") else None
+    return [("v1 docker-compose", v1), ("v2 docker compose", v2)]
+
+
+@pytest.mark.parametrize(("name", "argv"), _installed_composes(), ids=lambda x: str(x).split()[0])
+def test_installed_compose_accepts_the_file(name: str, argv: list[str] | None) -> None:
+    """The installed compose's own `config`: the file as that generation reads it."""
+    if argv is None:
+        pytest.skip(f"{name} is not installed")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("COMPOSE_", "GIVEWAY_BASE"))}
+    done = subprocess.run(
+        [*argv, "-f", str(DEPLOY / "compose.yaml"), "config"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+        cwd=DEPLOY.parent,
+    )
+    assert done.returncode == 0, f"{name} rejects deploy/compose.yaml:\n{done.stderr}"
+    read = yaml.safe_load(done.stdout)
+    committed = yaml.safe_load((DEPLOY / "compose.yaml").read_text())
+    assert set(read["services"]) == set(committed["services"])
+    for svc in read["services"].values():
+        assert svc["build"]["args"]["BASE"] == "python:3.11-slim"
+        assert Path(svc["build"]["context"]).resolve() == DEPLOY.parent
+    if "name" in read:  # v2 prints the project name it took from deploy/.env
+        assert read["name"] == "giveway-ego"
 
 
 def test_compose_commands_are_the_launcher_commands() -> None:
@@ -102,7 +191,52 @@ def test_mounted_files_exist_and_zenoh_configs_parse() -> None:
         )
 
 
-def test_dockerfile_is_one_image_with_giveway_entrypoint() -> None:
+def test_dockerfile_has_a_runtime_and_a_sim_target() -> None:
     text = (DEPLOY / "Dockerfile").read_text()
-    assert 'ENTRYPOINT ["giveway"]' in text
-    assert text.count("FROM ") == 1
+    stages = [line.split()[-1] for line in text.splitlines() if line.startswith("FROM ")]
+    assert {"runtime", "sim"} <= set(stages)
+    assert stages[-1] == "sim", "the default target carries everything"
+    assert stages.index("runtime") < stages.index("sim-base"), (
+        "the classic builder runs every stage above its target: SUMO's stages come after runtime"
+    )
+    assert "ARG BASE=python:3.11-slim" in text and "FROM ${BASE} AS base" in text
+    assert text.count('ENTRYPOINT ["giveway"]') == 2 and text.count("USER giveway") == 2
+    assert "MPLCONFIGDIR=/tmp/matplotlib" in text
+    sim_packages = next(
+        line for line in text.splitlines() if line.startswith("ARG SIM_PACKAGES=")
+    ).split('"')[1].split()
+    assert "libatomic1" in sim_packages
+    assert "COPY deploy/wheels/" in text, "the wheelhouse is installed from when present"
+    assert "COPY deploy ./" not in text, "the wheelhouse must not reach an image"
+
+
+def test_build_context_is_the_root_dockerignore() -> None:
+    """The classic builder and compose v1 read only <context>/.dockerignore."""
+    assert not (DEPLOY / "Dockerfile.dockerignore").exists()
+    lines = (DEPLOY.parent / ".dockerignore").read_text().splitlines()
+    ignored = [line.strip() for line in lines if line.strip() and not line.startswith("#")]
+    assert {".git", ".venv", "tests"} <= set(ignored)
+    assert not any(p.startswith("deploy") for p in ignored), "deploy/wheels/ is build input"
+
+
+def test_sim_extra_holds_sumo_and_the_runtime_imports_none_of_it() -> None:
+    """The runtime image installs the dependencies without the sim extra: nothing the
+    services, the router or the health check import may need SUMO's packages."""
+    import tomllib
+
+    project = tomllib.loads((DEPLOY.parent / "pyproject.toml").read_text())["project"]
+    sumo = {"eclipse-sumo", "libsumo", "traci"}
+    names = {r.split(">")[0].split("=")[0].split("[")[0] for r in project["dependencies"]}
+    assert not names & sumo
+    assert {r.split(">")[0] for r in project["optional-dependencies"]["sim"]} == sumo
+    assert "giveway[sim]" in project["optional-dependencies"]["dev"]
+    root = DEPLOY.parent
+    runtime_code = [*root.glob("services/**/*.py"), *root.glob("giveway/runtime/**/*.py")]
+    runtime_code += [root / "giveway/launcher/health.py", root / "giveway/cli.py"]
+    for path in runtime_code:
+        for line in path.read_text().splitlines():
+            words = line.split()
+            if words[:1] in (["import"], ["from"]) and len(words) > 1:
+                module = words[1].split(".")[0]
+                assert module not in {"libsumo", "traci", "sumo"}, f"{path}: {line.strip()}"
+                assert not line.strip().startswith("from giveway.sim"), f"{path}: {line.strip()}"
