@@ -233,8 +233,14 @@ fi
 export GIVEWAY_BASE_IMAGE
 T[base_and_wheels]=$(since "$t")
 t=$(now)
-say "compose build (BASE=$GIVEWAY_BASE_IMAGE, $COMPOSE_VERSION)"
-compose build >"$WORK/build.log" 2>&1 || { tail -30 "$WORK/build.log" >&2; problem "compose build failed"; exit 1; }
+# One service per target: the others use the same two images (compose v1 would build,
+# and send the build context, once per service).
+build_services=$(awk '/^  [a-z][a-z0-9-]*:$/ { svc = $1; sub(":", "", svc) }
+    /^      target: / { if (!seen[$2]++) print svc }' "$FILE")
+say "compose build $(echo $build_services) (BASE=$GIVEWAY_BASE_IMAGE, $COMPOSE_VERSION)"
+# shellcheck disable=SC2086
+compose build $build_services >"$WORK/build.log" 2>&1 \
+    || { tail -30 "$WORK/build.log" >&2; problem "compose build failed"; exit 1; }
 T[build]=$(since "$t")
 rt=$(docker image inspect -f '{{.Size}}' "$RUNTIME_IMAGE") sim=$(docker image inspect -f '{{.Size}}' "$SIM_IMAGE")
 printf '{"%s": %s, "%s": %s, "runtime_smaller_than_sim": %s}\n' "$RUNTIME_IMAGE" "$rt" "$SIM_IMAGE" "$sim" \
