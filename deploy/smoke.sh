@@ -237,7 +237,7 @@ t=$(now)
 # and send the build context, once per service).
 build_services=$(awk '/^  [a-z][a-z0-9-]*:$/ { svc = $1; sub(":", "", svc) }
     /^      target: / { if (!seen[$2]++) print svc }' "$FILE")
-say "compose build $(echo $build_services) (BASE=$GIVEWAY_BASE_IMAGE, $COMPOSE_VERSION)"
+say "compose build ${build_services//$'\n'/ } (BASE=$GIVEWAY_BASE_IMAGE, $COMPOSE_VERSION)"
 # shellcheck disable=SC2086
 compose build $build_services >"$WORK/build.log" 2>&1 \
     || { tail -30 "$WORK/build.log" >&2; problem "compose build failed"; exit 1; }
