@@ -51,9 +51,16 @@ problem() { PROBLEMS+=("$*"); say "PROBLEM: $*"; }
 compose() { "${COMPOSE[@]}" -p "$PROJECT" -f "$FILE" "$@"; }
 container() {  # the container id of a compose service (stopped ones too)
     docker ps -aq --filter "label=com.docker.compose.project=$PROJECT" \
-        --filter "label=com.docker.compose.service=$1" | head -1
+        --filter "label=com.docker.compose.service=$1" | sed -n 1p
 }
 epoch() { date -d "$1" +%s.%N; }  # RFC 3339 (docker's timestamps) -> seconds
+# Pipelines read their input to the end: with pipefail, a reader that stops early (head,
+# grep -q) fails the writer with SIGPIPE.
+logs_have() {  # logs_have PATTERN DOCKER-LOGS-ARGS...: whether those logs hold PATTERN
+    local pattern=$1
+    shift
+    [ "$(docker logs "$@" 2>&1 | grep -c -- "$pattern")" -gt 0 ]
+}
 
 # A dockerd started here changes the host: iptables chains and rules, the FORWARD policy,
 # net.ipv4.ip_forward, the docker0 link. What it changed is put back after it stops.
@@ -108,7 +115,7 @@ if ! docker compose version >/dev/null 2>&1 && ! command -v docker-compose >/dev
 fi
 [ ${#missing[@]} -eq 0 ] || apt_install "${missing[@]}"
 if docker compose version >/dev/null 2>&1; then COMPOSE=(docker compose); else COMPOSE=(docker-compose); fi
-COMPOSE_VERSION=$("${COMPOSE[@]}" version 2>/dev/null | head -1)
+COMPOSE_VERSION=$("${COMPOSE[@]}" version 2>/dev/null | sed -n 1p)
 T[install]=$(since "$t")
 
 # -- teardown: runs on every exit ------------------------------------------------------
@@ -314,12 +321,12 @@ endpoint=$(docker inspect -f '{{range .Config.Env}}{{println .}}{{end}}' "$fsm" 
 PROBE=$(docker run -d --name "$PROJECT-probe" --network "$network" --label "giveway.smoke=$PROJECT" \
     -e GIVEWAY_VEHICLE=ego -e GIVEWAY_ZENOH_MODE=client -e GIVEWAY_ZENOH_CONNECT="$endpoint" \
     "$RUNTIME_IMAGE" echo)
-for _ in $(seq 60); do docker logs "$PROBE" 2>&1 | grep -q 'behavior/state' && break; sleep 0.5; done
+for _ in $(seq 60); do logs_have 'behavior/state' "$PROBE" && break; sleep 0.5; done
 restarts0=$(docker inspect -f '{{.RestartCount}}' "$decider")
 
 from=$(date -u +%Y-%m-%dT%H:%M:%S.%NZ) from_epoch=$(now)
 docker start "$bridge" >/dev/null
-for _ in $(seq 600); do docker logs --since "$from" "$bridge" 2>&1 | grep -q '  FSM ' && break; sleep 0.2; done
+for _ in $(seq 600); do logs_have '  FSM ' --since "$from" "$bridge" && break; sleep 0.2; done
 sleep "$KILL_AFTER_S"
 pid=$(docker inspect -f '{{.State.Pid}}' "$decider")
 kill_at=$(now)
@@ -328,7 +335,8 @@ kill -KILL "$pid"
 say "killed the decider's process ($pid) mid-episode"
 failsafe_at="" reason=""
 for _ in $(seq 100); do
-    line=$(docker logs -t --since "$kill_iso" "$PROBE" 2>&1 | grep 'behavior/state' | grep -m1 'fail-safe: stale decision' || true)
+    line=$(docker logs -t --since "$kill_iso" "$PROBE" 2>&1 | grep 'behavior/state' \
+        | grep 'fail-safe: stale decision' | sed -n 1p || true)
     if [ -n "$line" ]; then
         failsafe_at=$(epoch "${line%% *}")
         reason=$(sed -n 's/.*reason=\(fail-safe: [^;]*\).*/\1/p' <<<"$line")
