@@ -40,7 +40,7 @@ OFFLINE_BASE=giveway-base:bookworm
 KILL_AFTER_S=${GIVEWAY_SMOKE_KILL_AFTER:-2}  # [s] after the fault episode's first FSM state
 WORK=$(mktemp -d /tmp/giveway-smoke.XXXXXX)
 START=$(date +%s.%N)
-DOCKERD_PID="" UP=0 PROBE=""
+DOCKERD_PID="" UP=0 PROBE="" COMPOSE_VERSION="" BUILD_PATH=""
 declare -a PROBLEMS=() COMPOSE=()
 declare -A T=()  # step -> seconds
 
@@ -97,26 +97,6 @@ host_restore() {
     [ -z "${was[forward]:-}" ] || sysctl -qw net.ipv4.ip_forward="${was[forward]}"
     [ "${was[docker0]:-1}" = 1 ] || ip link delete docker0 2>/dev/null || true
 }
-
-# -- 1. tools -------------------------------------------------------------------------
-apt_install() {
-    [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null \
-        || { echo "smoke.sh: $* missing; install them (apt-get as root)" >&2; exit 1; }
-    say "apt-get install $*"
-    apt-get update -q >"$WORK/apt.log" 2>&1 \
-        && DEBIAN_FRONTEND=noninteractive apt-get install -y -q "$@" >>"$WORK/apt.log" 2>&1 \
-        || { tail -20 "$WORK/apt.log" >&2; exit 1; }
-}
-t=$(now)
-missing=()
-{ command -v dockerd >/dev/null && command -v docker >/dev/null; } || missing+=(docker.io)
-if ! docker compose version >/dev/null 2>&1 && ! command -v docker-compose >/dev/null; then
-    missing+=(docker-compose)
-fi
-[ ${#missing[@]} -eq 0 ] || apt_install "${missing[@]}"
-if docker compose version >/dev/null 2>&1; then COMPOSE=(docker compose); else COMPOSE=(docker-compose); fi
-COMPOSE_VERSION=$("${COMPOSE[@]}" version 2>/dev/null | sed -n 1p)
-T[install]=$(since "$t")
 
 # -- teardown: runs on every exit ------------------------------------------------------
 finish() {
@@ -202,6 +182,26 @@ sys.exit(0 if report["success"] else 1)
 PY
 }
 trap finish EXIT
+
+# -- 1. tools -------------------------------------------------------------------------
+apt_install() {
+    [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null \
+        || { echo "smoke.sh: $* missing; install them (apt-get as root)" >&2; exit 1; }
+    say "apt-get install $*"
+    apt-get update -q >"$WORK/apt.log" 2>&1 \
+        && DEBIAN_FRONTEND=noninteractive apt-get install -y -q "$@" >>"$WORK/apt.log" 2>&1 \
+        || { tail -20 "$WORK/apt.log" >&2; exit 1; }
+}
+t=$(now)
+missing=()
+{ command -v dockerd >/dev/null && command -v docker >/dev/null; } || missing+=(docker.io)
+if ! docker compose version >/dev/null 2>&1 && ! command -v docker-compose >/dev/null; then
+    missing+=(docker-compose)
+fi
+[ ${#missing[@]} -eq 0 ] || apt_install "${missing[@]}"
+if docker compose version >/dev/null 2>&1; then COMPOSE=(docker compose); else COMPOSE=(docker-compose); fi
+COMPOSE_VERSION=$("${COMPOSE[@]}" version 2>/dev/null | sed -n 1p)
+T[install]=$(since "$t")
 
 # -- 2. engine --------------------------------------------------------------------------
 t=$(now)
