@@ -36,9 +36,9 @@ services:
       - -c
       - import socket; socket.create_connection(('10.77.0.11', 7447), 2).close()
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   scenario:
     image: giveway-sim:0.1.0
     build:
@@ -97,9 +97,9 @@ services:
       - --check
       - map
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   prediction:
     image: giveway:0.1.0
     build:
@@ -135,9 +135,9 @@ services:
       - --check
       - prediction
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   router-planning:
     image: giveway:0.1.0
     build:
@@ -169,9 +169,9 @@ services:
       - -c
       - import socket; socket.create_connection(('10.77.0.12', 7447), 2).close()
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   decider:
     image: giveway:0.1.0
     build:
@@ -207,9 +207,9 @@ services:
       - --check
       - yield_decider
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   router-control:
     image: giveway:0.1.0
     build:
@@ -241,9 +241,9 @@ services:
       - -c
       - import socket; socket.create_connection(('10.77.0.13', 7447), 2).close()
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   fsm:
     image: giveway:0.1.0
     build:
@@ -279,9 +279,9 @@ services:
       - --check
       - fsm
       interval: 5s
-      timeout: 4s
+      timeout: 15s
       retries: 3
-      start_period: 30s
+      start_period: 180s
   bridge:
     image: giveway-sim:0.1.0
     build:

@@ -30,6 +30,10 @@ IMAGE = "giveway:0.1.0"  # the Dockerfile's runtime target: services and routers
 SIM_IMAGE = "giveway-sim:0.1.0"  # its sim target: with SUMO, for the scenario job and the bridge
 BASE_ARG = "${GIVEWAY_BASE_IMAGE:-python:3.11-slim}"  # deploy/offline-image.sh makes a local one
 ROUTER_CONFIG = "router.json5"
+# Health checks: a container is healthy at its first passing check; failures count only
+# after start_period. On a loaded 2-core machine a Python service took over 50 s to start
+# and a check (interpreter, Zenoh session, liveliness query) over 4 s to answer.
+HEALTH_TIMING = {"interval": "5s", "timeout": "15s", "retries": 3, "start_period": "180s"}
 SCENARIO_DIR = "/var/lib/giveway/scenario"
 ZENOH_DIR = "/etc/giveway/zenoh"
 SCENARIO_JOB = "scenario"  # one-shot: builds the network the map serves and the bridge drives
@@ -135,10 +139,7 @@ def _router_entry(
                 "-c",
                 f"import socket; socket.create_connection({probe!r}, 2).close()",
             ],
-            "interval": "5s",
-            "timeout": "4s",
-            "retries": 3,
-            "start_period": "30s",
+            **HEALTH_TIMING,
         },
     }
 
@@ -209,10 +210,7 @@ def _service_entry(
 def _healthcheck(liveliness: str) -> dict[str, Any]:
     return {
         "test": ["CMD", "python", "-m", "giveway.launcher.health", "--check", liveliness],
-        "interval": "5s",
-        "timeout": "4s",
-        "retries": 3,
-        "start_period": "30s",
+        **HEALTH_TIMING,
     }
 
 
