@@ -1,8 +1,9 @@
 """``giveway router``: a Zenoh router in Python.
 
 No ``zenohd`` binary comes from the package registries; a session opened in
-router mode routes for every peer and client that connects to it. In containers
-the official ``eclipse/zenoh`` image does the same job.
+router mode routes for every peer and client that connects to it. The compose file's
+routers run it from the project's image; where a registry is reachable the official
+``eclipse/zenoh`` image does the same job (``giveway up --print-compose --zenohd``).
 """
 
 import argparse
