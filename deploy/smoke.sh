@@ -115,7 +115,9 @@ finish() {
     left=()
     if docker info >/dev/null 2>&1; then
         label="label=com.docker.compose.project=$PROJECT"
-        for c in $(docker ps -aq --filter "$label"); do left+=("container $c"); done
+        for c in $(docker ps -aq --filter "$label") $(docker ps -aq --filter "label=giveway.smoke=$PROJECT"); do
+            left+=("container $c")
+        done
         for n in $(docker network ls -q --filter "$label"); do left+=("network $n"); done
         for v in $(docker volume ls -q --filter "$label"); do left+=("volume $v"); done
     fi
