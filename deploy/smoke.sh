@@ -32,6 +32,14 @@ while [ $# -gt 0 ]; do
 done
 cd "$ROOT"
 
+# One run at a time on a machine (checkouts side by side, CI jobs): they would share the
+# project, its subnet and the dockerd one of them started.
+exec 9>"${GIVEWAY_SMOKE_LOCK:-/tmp/giveway-smoke.lock}"
+if ! flock -n 9; then
+    echo "[smoke] another smoke run holds the lock; waiting (up to 30 min)" >&2
+    flock -w 1800 9 || { echo "smoke.sh: still locked after 30 min" >&2; exit 1; }
+fi
+
 PROJECT=${GIVEWAY_SMOKE_PROJECT:-giveway-smoke}
 FILE=deploy/compose.yaml
 RUNTIME_IMAGE=giveway:0.1.0
@@ -191,7 +199,8 @@ apt_install() {
         || { echo "smoke.sh: $* missing; install them (apt-get as root)" >&2; exit 1; }
     say "apt-get install $*"
     apt-get update -q >"$WORK/apt.log" 2>&1 \
-        && DEBIAN_FRONTEND=noninteractive apt-get install -y -q "$@" >>"$WORK/apt.log" 2>&1 \
+        && DEBIAN_FRONTEND=noninteractive apt-get install -y -q -o DPkg::Lock::Timeout=300 "$@" \
+            >>"$WORK/apt.log" 2>&1 \
         || { tail -20 "$WORK/apt.log" >&2; exit 1; }
 }
 t=$(now)
@@ -211,7 +220,7 @@ if ! docker info >/dev/null 2>&1; then
     [ "$(id -u)" -eq 0 ] || { problem "no Docker engine answers and starting dockerd needs root"; exit 1; }
     say "starting dockerd"
     host_snapshot
-    dockerd >"$WORK/dockerd.log" 2>&1 &
+    dockerd 9>&- >"$WORK/dockerd.log" 2>&1 &
     DOCKERD_PID=$!
     for _ in $(seq 120); do docker info >/dev/null 2>&1 && break; sleep 0.5; done
     docker info >/dev/null 2>&1 || { problem "dockerd did not come up: $(tail -3 "$WORK/dockerd.log")"; exit 1; }
