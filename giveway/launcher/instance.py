@@ -234,7 +234,7 @@ def clean_after(tag: str, launcher: int) -> dict[str, list]:
 
 # -- giveway down -------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from giveway.launcher.cli import DEFAULT_PLACEMENT
+    from giveway.launcher.launch import DEFAULT_PLACEMENT
 
     parser.add_argument("--placement", default=str(DEFAULT_PLACEMENT), help="the placement YAML it was started with")
     parser.add_argument("--name", default="", help="the --name it was started with, if any")

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from giveway.launcher import cli
+from giveway.launcher.launch import Launch
 from giveway.launcher.placement import DEPLOY, load_placement
 from giveway.runtime.log import Logger
 from giveway.sim.eval import pipeline_settings
@@ -24,9 +25,9 @@ def _args(*argv: str) -> argparse.Namespace:
     return parser.parse_args(list(argv))
 
 
-def _launch(tmp_path: Path, *argv: str) -> cli.Launch:
+def _launch(tmp_path: Path, *argv: str) -> Launch:
     args = _args("--placement", SINGLE, "--logdir", str(tmp_path), *argv)
-    launch = cli.Launch(load_placement(args.placement), args, Logger("up"))
+    launch = Launch(load_placement(args.placement), args, Logger("up"))
     launch.values = {"scenario": "roundabout", "seed": "1", "episode": "0", "clock": args.clock,
                      "json": "", "map_file": "map.net.xml"}
     return launch
