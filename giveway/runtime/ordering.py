@@ -19,7 +19,9 @@ first), so messages from ever new sessions or sources cannot grow the book witho
 """
 
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+from giveway.runtime.sync import InOrderRun
 
 RESTART_CONFIRM = 3  # [count] in-order messages below the last seq taken as a new count
 CAPACITY = 64  # [count] (source, session) pairs remembered per stream
@@ -28,7 +30,7 @@ CAPACITY = 64  # [count] (source, session) pairs remembered per stream
 @dataclass
 class _Count:
     last: int
-    behind: list[int] = field(default_factory=list)  # in order so far, below ``last``
+    behind: InOrderRun  # seqs below ``last``, in order so far
 
 
 class SeqOrder:
@@ -45,25 +47,23 @@ class SeqOrder:
         key = (source, session)
         count = self._counts.get(key)
         if count is None:
-            self._counts[key] = _Count(seq)
+            self._counts[key] = _Count(seq, InOrderRun(self.confirm))
             if len(self._counts) > self.capacity:
                 self._counts.popitem(last=False)
             return None
         self._counts.move_to_end(key)
         if seq > count.last:
-            count.last, count.behind = seq, []
+            count.last = seq
+            count.behind.clear()
             return None
         if seq == count.last:
             return f"seq {seq} from {_who(source, session)} is not above {count.last} (duplicate)"
-        if count.behind and seq <= count.behind[-1]:
-            count.behind = []
-        count.behind.append(seq)
-        if len(count.behind) < self.confirm:
+        if not count.behind.add(seq):
             return (
                 f"seq {seq} from {_who(source, session)} is not above {count.last} (out of order; "
                 f"{len(count.behind)} of {self.confirm} in order below it so far, then taken as a new count)"
             )
-        count.last, count.behind = seq, []
+        count.last = seq
         self.restarts += 1
         return None
 

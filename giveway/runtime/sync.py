@@ -165,6 +165,33 @@ class PipelineTime:
         return self.now + (now - self.arrived_at)
 
 
+class InOrderRun:
+    """Values that came in increasing order, counted up to ``confirm``: the rule by which a
+    run of old messages (stamps far behind the newest, seqs below the last) is taken as a
+    restart of their source, while a single stray one is not. A value at or below the last
+    one of the run starts it again."""
+
+    def __init__(self, confirm: int) -> None:
+        self.confirm = confirm
+        self._values: list[float] = []
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def add(self, value: float) -> bool:
+        """Count ``value``: True when it completes the run (which then starts afresh)."""
+        if self._values and value <= self._values[-1]:
+            self._values = []
+        self._values.append(value)
+        if len(self._values) < self.confirm:
+            return False
+        self._values = []
+        return True
+
+    def clear(self) -> None:
+        self._values = []
+
+
 class SourceStamps:
     """Admission of one source's stamps in arrival order: later than the newest, not more
     than ``max_age`` behind it; an ObjectList more than ``restart_gap`` behind the newest is
@@ -178,14 +205,14 @@ class SourceStamps:
         self.restart_confirm = restart_confirm
         self.newest: float | None = None
         # stamps far behind the newest, in order so far
-        self._rewound: list[float] = []
+        self._rewound = InOrderRun(restart_confirm)
 
     def admit(self, stamp: float) -> str | None:
         """None if ``stamp`` is admitted (it is then the newest), else the rejection reason."""
         newest = self.newest
         if newest is not None and stamp < newest - self.restart_gap:
             return self._rewinding(stamp, newest)
-        self._rewound = []
+        self._rewound.clear()
         if newest is not None and stamp < newest - self.max_age:
             return (
                 f"stale: stamp {stamp:.3f} is {newest - stamp:.3f} s older than "
@@ -197,16 +224,12 @@ class SourceStamps:
         return None
 
     def _rewinding(self, stamp: float, newest: float) -> str | None:
-        if self._rewound and stamp <= self._rewound[-1]:
-            self._rewound = []
-        self._rewound.append(stamp)
-        if len(self._rewound) < self.restart_confirm:
+        if not self._rewound.add(stamp):
             return (
                 f"stale: stamp {stamp:.3f} is {newest - stamp:.3f} s older than the newest "
                 f"{newest:.3f}; {len(self._rewound)} of {self.restart_confirm} in order so far, "
                 "then taken as a restart of the source"
             )
-        self._rewound = []
         self.newest = stamp
         return None
 
