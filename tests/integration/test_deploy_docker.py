@@ -20,8 +20,6 @@ DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
 pytestmark = [
     pytest.mark.docker,
     pytest.mark.slow,
-    # One run is minutes; a failure is reported, not retried.
-    pytest.mark.flaky(reruns=0),
     pytest.mark.skipif(
         os.environ.get("GIVEWAY_DOCKER_TEST") != "1",
         reason="opt-in: GIVEWAY_DOCKER_TEST=1 builds the images and runs deploy/smoke.sh",

@@ -131,8 +131,8 @@ def test_a_silent_pipeline_counts_stale_steps_and_ego_brakes(router, processes, 
             "--quiet",
             "--set",
             # short, so the silent steps pass quickly, but above what a busy 2-core machine
-            # takes to answer a warm-up frame (20 ms was not: "stopped answering during the
-            # warm-up", the CI reruns of this test)
+            # takes to answer a warm-up frame (20 ms is not: the bridge reports "stopped
+            # answering during the warm-up")
             "bridge.lockstep_timeout=0.1",
             "--set",
             "bridge.startup_timeout=0.5",
