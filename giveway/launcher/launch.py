@@ -250,12 +250,14 @@ class Launch:
 
     def _service_argv(self, service: str) -> list[str]:
         """``giveway <service> ...``; with episodes, after the closed loop's settings (those of
-        ``giveway eval``: giveway/sim/closed_loop.yaml)."""
+        ``giveway eval``: giveway/sim/closed_loop.yaml), less its lockstep watchdogs: a launch
+        is a deployment, whose services fail safe within their own staleness limits (a cut
+        link stops ego after the FSM's decision_timeout, lockstep or not)."""
         argv = service_argv(service, self.values)
         if self.args.episodes > 0:
             from giveway.sim import closed_loop
 
-            flags = closed_loop.load().flags(lockstep=self.args.clock == "lockstep")
+            flags = closed_loop.load().flags(lockstep=False)
             argv += flags.get(service, ())
         return processes.giveway_argv(*argv)
 

@@ -42,12 +42,16 @@ def test_up_runs_episodes_with_the_settings_eval_uses(tmp_path: Path, service: s
     launch = _launch(tmp_path, "--episodes", "1")
     try:
         argv = launch._service_argv(service)
-        eval_argv = list(pipeline_settings([]).get(service, ()))
-        assert argv[-len(eval_argv):] == eval_argv if eval_argv else "--set" not in argv
+        eval_flags = [f for f in _flags(list(pipeline_settings([]).get(service, ()))) if not f.startswith(WATCHDOGS)]
+        assert _flags(argv) == eval_flags
         if service == "fsm":
-            assert "vehicle.max_speed=13.89" in _flags(argv) and "decision_timeout=10.0" in _flags(argv)
+            assert "vehicle.max_speed=13.89" in _flags(argv)
+        assert not any(f.startswith(WATCHDOGS) for f in _flags(argv))
     finally:
         launch.supervisor.stop()
+
+
+WATCHDOGS = ("decision_timeout=", "ego_timeout=", "prediction_timeout=")
 
 
 def test_up_without_episodes_keeps_the_defaults_and_real_time_keeps_the_watchdogs(tmp_path: Path) -> None:
