@@ -102,7 +102,7 @@ def test_process_work_counts_cpu_and_context_switches_of_all_threads():
     cpu0, switches0 = process_work(os.getpid())
 
     def burn() -> None:
-        deadline = time.thread_time() + 0.05
+        deadline = time.thread_time() + 0.2
         while time.thread_time() < deadline:
             pass
 
@@ -111,5 +111,7 @@ def test_process_work_counts_cpu_and_context_switches_of_all_threads():
     worker.join()
     time.sleep(0.01)  # a voluntary context switch
     cpu1, switches1 = process_work(os.getpid())
-    assert cpu1 - cpu0 >= 0.04
+    # /proc counts CPU time in clock ticks (10 ms), sampled: 0.2 s of work shows as
+    # 0.2 s give or take a few ticks, never as less than half of it
+    assert cpu1 - cpu0 >= 0.1
     assert switches1 > switches0
