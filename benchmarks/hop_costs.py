@@ -73,7 +73,9 @@ def measure(n: int, cycles: int) -> dict[tuple[str, str], list[float]]:
             lap(STEPS[1])
             result = predictor.step(received.message.objects, stamp)
             lap(STEPS[2])
-            predicted = to_message(result, received.message.objects, stamp=stamp, source_seq=received.seq)
+            predicted = to_message(
+                result, received.message.objects, stamp=stamp, source_seq=received.seq, map_ref=v2.MapRef.of(lanes)
+            )
             lap(STEPS[3])
             data = encode(predicted, seq=k, source="prediction")
             lap(STEPS[4])

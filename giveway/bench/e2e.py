@@ -27,6 +27,7 @@ from giveway.bench.cores import core_bench
 from giveway.bench.floor import HOPS, measure_floor
 from giveway.bench.pipeline import run_pipeline, start_stack
 from giveway.bench.stalls import measure_stalls
+from giveway.schemas import v2
 from giveway.services.fsm.machine import transition as fsm_transition
 from giveway.services.fsm.node import decision_from_message
 from giveway.services.fsm.types import FsmState
@@ -114,7 +115,7 @@ def measure_compute(n: int, cycles: int = 30) -> tuple[dict[str, dict[str, float
         t0 = time.perf_counter()
         predicted = predictor.step(objects.objects, stamp)
         t1 = time.perf_counter()
-        message = to_message(predicted, objects.objects, stamp=stamp, source_seq=k)
+        message = to_message(predicted, objects.objects, stamp=stamp, source_seq=k, map_ref=v2.MapRef.of(lanes))
         inputs = DeciderInputs(message, scene.ego(stamp), route, stop_lines, lanes)
         t2 = time.perf_counter()
         decision, next_state = decider_core.decide(inputs, d_state, dp, stamp)

@@ -22,7 +22,7 @@ from giveway.schemas.v1 import (
     StopLines,
     TrackedObject,
 )
-from giveway.schemas.v2 import Mode, PredictedObject, PredictedObjects
+from giveway.schemas.v2 import MapRef, Mode, PredictedObject, PredictedObjects
 from giveway.services.yield_decider.inputs import DeciderInputs
 
 STAMP = 100.0
@@ -201,7 +201,10 @@ class Scene:
         return [self.lanes[i] for i in ids]
 
     def inputs(self, stamp: float = STAMP) -> DeciderInputs:
-        preds = PredictedObjects(stamp=stamp, source_stamp=stamp, source_seq=7, objects=self.agents)
+        preds = PredictedObjects(
+            stamp=stamp, source_stamp=stamp, source_seq=7, objects=self.agents,
+            map=MapRef(map_id="scenes", content_hash=HASH),
+        )
         return DeciderInputs(
             predictions=preds,
             ego=self.ego,

@@ -5,6 +5,7 @@ of the parts that did not change (``TrackedObject``)."""
 from giveway.schemas.v2.prediction import (
     POINT_BYTES,
     POINT_FIELDS,
+    MapRef,
     Mode,
     ModeKind,
     PredictedObject,
@@ -12,4 +13,13 @@ from giveway.schemas.v2.prediction import (
     Trajectory,
 )
 
-__all__ = ["POINT_BYTES", "POINT_FIELDS", "Mode", "ModeKind", "PredictedObject", "PredictedObjects", "Trajectory"]
+__all__ = [
+    "POINT_BYTES",
+    "POINT_FIELDS",
+    "MapRef",
+    "Mode",
+    "ModeKind",
+    "PredictedObject",
+    "PredictedObjects",
+    "Trajectory",
+]

@@ -122,11 +122,28 @@ class PredictedObject(Message):
         return self
 
 
+class MapRef(Message):
+    """A map version: the ``map_id`` and ``content_hash`` of its MapLanes."""
+
+    map_id: Identifier
+    content_hash: Annotated[str, Field(min_length=8, max_length=128)]
+
+    @classmethod
+    def of(cls, lanes: Any) -> "MapRef":
+        """The version of a MapLanes (or StopLines) message."""
+        return cls(map_id=lanes.map_id, content_hash=lanes.content_hash)
+
+
 class PredictedObjects(Message):
     stamp: Seconds
     source_stamp: Seconds = Field(description="stamp of the ObjectList this answers")
     source_seq: Annotated[int, Field(ge=0)] = Field(description="envelope seq of the ObjectList this answers")
     objects: Annotated[list[PredictedObject], Field(max_length=MAX_AGENTS)]
+    map: MapRef | None = Field(
+        default=None,
+        description="the map the modes were predicted on (since v2.2); None: predicted without a map"
+        " (every agent at constant velocity), or by a producer older than v2.2",
+    )
 
     @model_validator(mode="after")
     def _points_are_valid(self) -> "PredictedObjects":

@@ -6,6 +6,7 @@ from giveway.runtime import Node, RuntimeConfig
 from giveway.runtime.sync import SourceStamps, went_back
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import MapLanes, ObjectList, StopLines
+from giveway.schemas.v2 import MapRef
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.wire import to_message, to_v1_message
@@ -27,6 +28,9 @@ class PredictionNode:
             max_age=params.max_age, restart_gap=params.restart_gap, restart_confirm=params.restart_confirm
         )
         self._stepped_stamp: float | None = None  # the last ObjectList the cycle stepped
+        # the map the graph was built on, once it has the lanes and their stop lines: until
+        # then the predictions say they were made without a map, and the decider fails safe
+        self._map_ref: MapRef | None = None
         self._last_input = time.monotonic()
         self._stale = {"map/lanes"}
         self.node.diagnostics.set_stale(self._stale)
@@ -58,6 +62,7 @@ class PredictionNode:
             )
             stops = None
         self.predictor.set_map(build_graph(lanes, stops, self.params))
+        self._map_ref = None if stops is None else MapRef.of(lanes)
         self.node.settle()  # the map and its graph live until the next map
         self.node.diagnostics.count("map_loaded")
         self._set_stale("map/lanes", False)
@@ -100,7 +105,8 @@ class PredictionNode:
         if self.predictor.graph is None:
             self.node.diagnostics.count("cycles_without_map")
         self._pub.put(
-            to_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq), stamp=msg.stamp
+            to_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq, map_ref=self._map_ref),
+            stamp=msg.stamp,
         )
         if self._pub_v1 is not None:
             self._pub_v1.put(

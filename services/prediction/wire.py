@@ -46,23 +46,34 @@ def _identifiers(ids: Sequence[Any]) -> bool:
 
 
 def to_message(
-    result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
+    result: CycleResult,
+    objects: Sequence[TrackedObject],
+    *,
+    stamp: float,
+    source_seq: int,
+    map_ref: v2.MapRef | None = None,
 ) -> v2.PredictedObjects:
-    """PredictedObjects v2 answering the ObjectList ``objects`` (its stamp and envelope seq).
+    """PredictedObjects v2 answering the ObjectList ``objects`` (its stamp and envelope seq),
+    predicted on the map ``map_ref`` (None: without a map).
 
     Validating it item by item (a model per agent and per mode) costs about as much as the
     prediction cycle, so when everything passes the schema's checks done here in bulk the
     message is assembled from the checked values; anything else goes through full
     validation, which raises the schema's error.
     """
-    built = _checked_message(result, objects, stamp=stamp, source_seq=source_seq)
+    built = _checked_message(result, objects, stamp=stamp, source_seq=source_seq, map_ref=map_ref)
     if built is not None:
         return built
-    return _validated_message(result, objects, stamp=stamp, source_seq=source_seq)
+    return _validated_message(result, objects, stamp=stamp, source_seq=source_seq, map_ref=map_ref)
 
 
 def _checked_message(
-    result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
+    result: CycleResult,
+    objects: Sequence[TrackedObject],
+    *,
+    stamp: float,
+    source_seq: int,
+    map_ref: v2.MapRef | None = None,
 ) -> v2.PredictedObjects | None:
     """The message, if every value passes what v2's validators check (None if one does not):
     the stamps, seq and list bounds, each agent's tracked object, lane ids and 1 to
@@ -76,6 +87,7 @@ def _checked_message(
         or type(source_seq) is not int
         or source_seq < 0
         or len(agents) > MAX_AGENTS
+        or not (map_ref is None or isinstance(map_ref, v2.MapRef))
     ):
         return None
     predicted, mode_fields, trajectories = [], [], []
@@ -112,7 +124,13 @@ def _checked_message(
         return None
     return _built(
         v2.PredictedObjects,
-        {"stamp": float(stamp), "source_stamp": float(stamp), "source_seq": source_seq, "objects": predicted},
+        {
+            "stamp": float(stamp),
+            "source_stamp": float(stamp),
+            "source_seq": source_seq,
+            "objects": predicted,
+            "map": map_ref,
+        },
     )
 
 
@@ -140,7 +158,12 @@ def _put_trajectories(trajectories: list[np.ndarray], mode_fields: list[dict[str
 
 
 def _validated_message(
-    result: CycleResult, objects: Sequence[TrackedObject], *, stamp: float, source_seq: int
+    result: CycleResult,
+    objects: Sequence[TrackedObject],
+    *,
+    stamp: float,
+    source_seq: int,
+    map_ref: v2.MapRef | None = None,
 ) -> v2.PredictedObjects:
     mode, agent_of = v2.Mode, v2.PredictedObject
     predicted = [
@@ -159,7 +182,9 @@ def _validated_message(
         )
         for agent in result.agents
     ]
-    return v2.PredictedObjects(stamp=stamp, source_stamp=stamp, source_seq=source_seq, objects=predicted)
+    return v2.PredictedObjects(
+        stamp=stamp, source_stamp=stamp, source_seq=source_seq, objects=predicted, map=map_ref
+    )
 
 
 def _points(result: CycleResult) -> list[list[tuple]] | None:

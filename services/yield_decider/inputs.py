@@ -35,6 +35,22 @@ class DeciderState:
 
 
 REQUIRED = ("ego/state", "ego/route", "map/stop_lines", "map/lanes")
+PREDICTIONS = "prediction/objects"
+
+
+def prediction_map_problem(predictions: PredictedObjects, lanes: MapLanes) -> str | None:
+    """Why the predictions cannot be decided on with this map, or None: they must have been
+    made on it. Without a map every agent is predicted at constant velocity, off every lane,
+    and would be found to cross nothing: a decision on that would fail open."""
+    ref = predictions.map
+    if ref is None:
+        return "the predictions were made without a map (the prediction has no map/lanes and stop lines yet)"
+    if (ref.map_id, ref.content_hash) != (lanes.map_id, lanes.content_hash):
+        return (
+            f"the predictions were made on map {ref.map_id}/{ref.content_hash[:12]},"
+            f" this decider has {lanes.map_id}/{lanes.content_hash[:12]}"
+        )
+    return None
 
 
 def missing_inputs(
@@ -50,7 +66,10 @@ def missing_inputs(
     missing = [name for name in REQUIRED if not present[name]]
     if missing:
         return missing, "missing " + ", ".join(missing)
-    assert inputs.ego is not None
+    assert inputs.ego is not None and inputs.lanes is not None
+    other_map = prediction_map_problem(inputs.predictions, inputs.lanes)
+    if other_map is not None:
+        return [PREDICTIONS], other_map
     age = now - inputs.ego.stamp
     if abs(age) > params.max_ego_age:
         return [

@@ -12,6 +12,7 @@ from giveway.runtime import Node, RuntimeConfig
 from giveway.schemas import STREAMS, encode, samples
 from giveway.schemas.v1 import Diagnostics, EgoState, YieldDecision
 from giveway.schemas.v1.common import MAX_AGENTS
+from giveway.schemas.v2 import MapRef
 from giveway.testing import decider_scenes as scenes
 
 SERVICE = "yield_decider"
@@ -165,6 +166,39 @@ def test_missing_then_valid_then_stale_inputs(decider) -> None:
     assert wait_until(
         lambda: h.last_diag() is not None and h.last_diag().stale_inputs == ["ego/state"], timeout=5
     )
+
+
+def test_predictions_made_without_the_deciders_map_fail_safe(decider) -> None:
+    proc, h = decider
+    h.publish_map_and_route()
+    # a prediction without a map predicts every agent off-lane, at constant velocity: deciding
+    # on that would find no conflict and say clear
+    for k, (ref, why) in enumerate(
+        [
+            (None, "the predictions were made without a map"),
+            (MapRef(map_id="scenes", content_hash="ffffffffffff"), "made on map scenes/ffffffffffff"),
+        ]
+    ):
+        stamp = 120.0 + k
+
+        def publish(stamp=stamp, ref=ref) -> None:
+            inputs = h.scene.inputs(stamp)
+            h.pubs["ego/state"].put(inputs.ego)
+            h.pubs["prediction/objects"].put(inputs.predictions.model_copy(update={"map": ref}))
+
+        # the latched map and route may still be on their way: until they are in, the
+        # fail-safe names them
+        d = h.until_decision(
+            stamp,
+            publish,
+            lambda d: d.decision.kind != "fail_safe" or d.decision.missing_inputs == ["prediction/objects"],
+        )
+        assert d.decision.kind == "fail_safe", d.decision
+        assert d.decision.missing_inputs == ["prediction/objects"]
+        assert why in d.decision.reason
+    # the same predictions on the decider's map: the paper's Figure 4 again
+    d = h.until_decision(130.0, lambda: h.publish_cycle(130.0), lambda d: d.decision.kind != "fail_safe")
+    assert d.decision.kind == "yield" and d.decision.yield_to == [3]
 
 
 def test_malformed_and_wrong_version_inputs_are_rejected_and_silence_fails_safe(decider) -> None:

@@ -90,6 +90,7 @@ def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
     assert all(m.kind == "constant_velocity" for o in first.objects for m in o.modes)
     assert first.stamp == first.source_stamp and first.source_seq > 0
     assert [o.object.track_id for o in first.objects] == [1, 2]
+    assert first.map is None  # said, so the decider does not take them for lane-less agents
     assert wait_until(
         lambda: h.latest_diag() is not None and "map/lanes" in h.latest_diag().stale_inputs
     )
@@ -110,6 +111,7 @@ def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
     assert {m.kind for m in car.modes} >= {"forward", "right"}
     assert abs(sum(m.probability for m in car.modes) - 1.0) <= 1e-3
     assert [m.kind for m in reply.objects[1].modes] == ["constant_velocity"]
+    assert (reply.map.map_id, reply.map.content_hash) == (lanes.map_id, lanes.content_hash)
     assert wait_until(lambda: "map/lanes" not in h.latest_diag().stale_inputs)
 
     # Bad input of every kind.

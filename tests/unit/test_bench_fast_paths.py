@@ -26,7 +26,10 @@ def cycles():
     for k in range(8):
         stamp = 0.1 * k
         objects = scene.objects(stamp)
-        predicted = to_message(predictor.step(objects.objects, stamp), objects.objects, stamp=stamp, source_seq=k)
+        predicted = to_message(
+            predictor.step(objects.objects, stamp), objects.objects, stamp=stamp, source_seq=k,
+            map_ref=v2.MapRef.of(bench.lanes),
+        )
         inputs = DeciderInputs(predicted, scene.ego(stamp), bench.route, bench.stop_lines, bench.lanes)
         decision, state = decider_core.decide(inputs, state, bench.decider, stamp)
         out.append((predicted, decision))

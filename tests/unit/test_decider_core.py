@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from giveway.runtime.params import load_params
-from giveway.schemas.v2 import PredictedObjects
+from giveway.schemas.v2 import MapRef, PredictedObjects
 from giveway.services.yield_decider import core
 from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
@@ -338,9 +338,27 @@ def test_stale_ego_state_fails_safe_even_with_nothing_to_yield_to():
     assert "2.000 s" in d.decision.reason
 
 
+@pytest.mark.parametrize(
+    ("ref", "why"),
+    [
+        (None, "the predictions were made without a map"),
+        (MapRef(map_id="scenes", content_hash="0123456789ab"), "on map scenes/0123456789ab, this decider has scenes/"),
+        (MapRef(map_id="other", content_hash=scenes.HASH), "made on map other/"),
+    ],
+)
+def test_predictions_not_made_on_the_deciders_map_fail_safe(ref, why):
+    # Figure 4 yields to A3; the same agents predicted without the map are lane-less, at
+    # constant velocity, and would cross nothing: a decision on them would say clear
+    inputs = scenes.figure4().inputs()
+    preds = inputs.predictions.model_copy(update={"map": ref})
+    d, _ = decide(replace(inputs, predictions=preds))
+    assert d.decision.kind == "fail_safe" and d.decision.missing_inputs == ["prediction/objects"]
+    assert why in d.decision.reason
+
+
 def test_no_agents_and_empty_predictions():
     inputs = scenes.figure4().inputs()
-    empty = PredictedObjects(stamp=NOW, source_stamp=NOW, source_seq=1, objects=[])
+    empty = PredictedObjects(stamp=NOW, source_stamp=NOW, source_seq=1, objects=[], map=inputs.predictions.map)
     d, _ = decide(DeciderInputs(**{**inputs.__dict__, "predictions": empty}))
     assert d.decision.kind == "clear" and d.decision.agents == [] and d.leader is None
 

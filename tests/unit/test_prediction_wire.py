@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from giveway.schemas import decode, encode, v1, v2
+from giveway.schemas import decode, decode_envelope, encode, v1, v2
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.results import ModePrediction
@@ -86,7 +86,13 @@ def _validated(result, ol, **kw):
     """What to_message gives when it validates every item: the reference for its fast path."""
     from giveway.services.prediction.wire import _validated_message
 
-    return _validated_message(result, ol.objects, stamp=kw.get("stamp", ol.stamp), source_seq=kw.get("source_seq", 5))
+    return _validated_message(
+        result,
+        ol.objects,
+        stamp=kw.get("stamp", ol.stamp),
+        source_seq=kw.get("source_seq", 5),
+        map_ref=kw.get("map_ref"),
+    )
 
 
 def test_v2_assembled_from_bulk_checks_equals_the_validated_message_byte_for_byte(cycle):
@@ -102,6 +108,18 @@ def test_v2_assembled_from_bulk_checks_equals_the_validated_message_byte_for_byt
         assert mode.trajectory.dtype == np.dtype("<f8") and not mode.trajectory.flags.writeable
         with pytest.raises(ValueError):
             mode.trajectory[0, 0] = 1.0
+
+
+def test_v2_carries_the_map_it_was_predicted_on_the_same_on_both_paths(cycle):
+    result, ol = cycle
+    ref = v2.MapRef(map_id="grid", content_hash="0123456789abcdef")
+    fast = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5, map_ref=ref)
+    full = _validated(result, ol, map_ref=ref)
+    assert fast.map == ref and fast == full
+    assert encode(fast, seq=1, source="p") == encode(full, seq=1, source="p")
+    decoded = decode_envelope(encode(fast, seq=1, source="p"), v2.PredictedObjects).message
+    assert decoded.map == ref
+    assert to_message(result, ol.objects, stamp=ol.stamp, source_seq=5).map is None
 
 
 def test_v2_does_not_share_the_cores_arrays(cycle):
