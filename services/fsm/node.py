@@ -158,7 +158,12 @@ class FsmNode:
 
     def _step_decision(self, msg: YieldDecision) -> None:
         mono = time.monotonic()
-        self._advance(msg.stamp, mono, rewinds=True)
+        # A decider that has had no predictions since it started (source_stamp 0, source_seq
+        # 0) stamps its watchdog's FailSafe with its silence since start-up, not an instant of
+        # this drive: it may move pipeline time on, never back, which would restart the
+        # machine there and again at the next decision (a restarted decider's first answer).
+        sourceless = msg.source_seq == 0 and msg.source_stamp == 0.0
+        self._advance(msg.stamp, mono, rewinds=not sourceless)
         speed, why = self._ego_speed(mono, msg.source_stamp)
         if speed is None:
             self.node.diagnostics.count("fail_safe/ego")

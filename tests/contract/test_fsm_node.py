@@ -397,3 +397,22 @@ def test_a_decision_back_in_time_restarts_the_machine_an_ego_state_alone_does_no
         timeout=5,
     ), c.latest_diag()
     assert proc.poll() is None
+
+
+def test_a_fail_safe_of_a_decider_without_predictions_does_not_restart_the_machine(fsm) -> None:
+    proc, c = fsm
+    assert wait_until(lambda: c.last() is not None, timeout=15)
+    c.drive_to_forward("L4", 80.0)
+    restarts = c.next_diag().counters.get("restarts", 0)
+    # A decider restarted mid-drive that has had no predictions yet: its watchdog's FailSafe
+    # is stamped with its silence since start-up (0.6 s), far behind the drive's time.
+    lost = FailSafe(reason="no predictions for 0.6 s", missing_inputs=["prediction/objects"])
+    c.decision_pub.put(YieldDecision(stamp=0.6, source_stamp=0.0, source_seq=0, decision=lost))
+    stop = c.answer(0)
+    assert stop.state == "YieldStop" and "decider: no predictions" in stop.reason, stop
+    # its first real decision goes on in the drive's time, where the machine is: no restart
+    # at either (a restart would count one back to 0.6 s and one forth to the drive's time)
+    c.cycle(Clear(stop_line="L4", distance_to_stop_line=79.0), 31)
+    c.answer(31)
+    assert c.next_diag().counters.get("restarts", 0) == restarts
+    assert proc.poll() is None
