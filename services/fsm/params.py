@@ -133,7 +133,9 @@ class FsmParams(YamlParams):
         description=(
             "[s] an input (EgoState or decision) stamped this much after every earlier one, or a"
             " decision stamped this much before them (a simulator's next episode, a replay; an"
-            " EgoState back in time, maybe a stray, does not): the machine restarts as at start-up"
+            " EgoState back in time, maybe a stray, does not; nor does the FailSafe of a decider that"
+            " has had no predictions since it started, `source_stamp` 0 and `source_seq` 0, whose"
+            " stamp is its silence since start-up): the machine restarts as at start-up"
             " (counted restarts; the first input after start-up is one)"
         ),
     )
