@@ -82,6 +82,7 @@ class PipelineLink:
             if len(self.decision_kinds) > 256:
                 for k in sorted(self.decision_kinds)[:-64]:
                     del self.decision_kinds[k]
+            self._cond.notify_all()
         if self._on_decision is not None:
             self._on_decision(msg)
 
@@ -119,6 +120,13 @@ class PipelineLink:
                     return None
                 self._cond.wait(left)
             return self._answers.pop(min(hit))
+
+    def decision_kind(self, seq: int, timeout: float) -> str | None:
+        """The kind of the decision on ObjectList ``seq``: it reaches this node on its own
+        path, maybe after the FSM's answer to it. None after ``timeout`` [s]."""
+        with self._cond:
+            self._cond.wait_for(lambda: seq in self.decision_kinds, timeout)
+            return self.decision_kinds.get(seq)
 
     def pipeline_time(self, timeout: float) -> float | None:
         """The pipeline's time on its latest output (the FSM's heartbeat stamps its state,

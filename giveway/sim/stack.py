@@ -55,12 +55,13 @@ class Stack:
             self.serve_map(net)
         return self.endpoint
 
-    def serve_map(self, net: Path) -> None:
-        """(Re)start the map service on ``net``; the other services keep running."""
+    def serve_map(self, net: Path, *args: str) -> None:
+        """(Re)start the map service on ``net`` (with the map service's ``args``, e.g. a
+        Lanelet2 map's ``--origin``); the other services keep running."""
         if self.map_net == net and self.alive("map"):
             return
         self._stop("map")
-        self._start("map", "map", "serve", str(net), "--connect", self.endpoint)
+        self._start("map", "map", "serve", str(net), *args, "--connect", self.endpoint)
         self.map_net = net
 
     def alive(self, name: str) -> bool:

@@ -1,0 +1,171 @@
+"""``giveway replay``: drive recorded traffic on a Lanelet2 map through the real services.
+
+    giveway replay --map MAP.osm --origin LAT,LON --tracks FILE.csv --ego auto \\
+        --policy giveway,never-yield --json OUT [--ego-mode pipeline|log] [--tracks-out DIR]
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+from giveway.replay import params as replay_params
+from giveway.replay.case import EgoCase, ReplayError, crosses_a_line, prepare
+from giveway.replay.drive import Setting
+from giveway.replay.drive import run as drive
+from giveway.replay.longitudinal import Limits
+from giveway.replay.referee import judge, priority_tracks
+from giveway.replay.summary import agreement, summarize
+from giveway.replay.tracks import Recording, TracksError, read_tracks, write_csv
+
+POLICIES = ("giveway", "never-yield")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--map", required=True, type=Path, help="Lanelet2 map (.osm)")
+    p.add_argument("--origin", required=True, metavar="LAT,LON", help="the map's projection origin [deg]")
+    p.add_argument("--tracks", required=True, type=Path, help="the recording")
+    p.add_argument("--layout", default="csv", help="the recording's layout (default: csv)")
+    p.add_argument("--ego", default="auto", help="track id(s) to drive as ego, comma-separated, or auto")
+    p.add_argument("--ego-mode", choices=("pipeline", "log"), default="pipeline")
+    p.add_argument("--policy", default="giveway", help=f"comma-separated, of {', '.join(POLICIES)}")
+    p.add_argument("--json", required=True, type=Path, help="the verdicts")
+    p.add_argument("--tracks-out", type=Path, help="per policy and ego track, the recording with ego as driven")
+    p.add_argument("--workdir", type=Path, default=Path("giveway-replay"), help="service logs")
+    p.add_argument("--params", type=Path, help="a replay.yaml of yours, merged over the package's")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+
+
+def run(args: argparse.Namespace) -> int:
+    policies = [p.strip() for p in args.policy.split(",") if p.strip()]
+    unknown = [p for p in policies if p not in POLICIES]
+    if unknown:
+        raise SystemExit(f"giveway replay: unknown policy {', '.join(unknown)} (known: {', '.join(POLICIES)})")
+    if args.ego_mode == "log" and policies != ["giveway"]:
+        raise SystemExit("giveway replay: --ego-mode log replays the human; only --policy giveway decides on it")
+    params = replay_params.load(args.params, args.set)
+    origin = _origin(args.origin)
+    try:
+        recording = read_tracks(args.tracks, args.layout)
+    except TracksError as exc:
+        raise SystemExit(f"giveway replay: {exc}") from None
+    lanes, stops = _map(args.map, origin)
+    cases = _cases(recording, lanes, stops, params, args.ego)
+    out: dict = {"policies": {}}
+    for policy in policies:
+        runs = _run_policy(policy, cases, recording, lanes, params=params, args=args, origin=origin)
+        out["policies"][policy] = summarize(runs, mode=args.ego_mode)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(out, indent=2) + "\n")
+    for policy, block in out["policies"].items():
+        print(
+            f"{policy}: runs={block['runs']} success={block['success_ratio']:.3f} "
+            f"at_fault={block['at_fault_collisions']} near_misses={block['near_misses']} "
+            f"deadlocks={block['deadlocks']} progress={block['mean_progress_ratio']}"
+        )
+    return 0
+
+
+def _origin(text: str) -> tuple[float, float]:
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise SystemExit(f"giveway replay: --origin {text!r} must be LAT,LON in degrees") from None
+    return lat, lon
+
+
+def _map(path: Path, origin: tuple[float, float]):
+    from giveway.services.map import MapLoadError, MapParams, load_map
+
+    try:
+        return load_map(path, MapParams(lanelet2_origin=origin)).to_messages()
+    except MapLoadError as exc:
+        raise SystemExit(f"giveway replay: {exc}") from None
+
+
+def _cases(recording: Recording, lanes, stops, params, ego: str) -> list[EgoCase]:
+    if ego == "auto":
+        cases = []
+        for tid in sorted(recording.tracks):
+            try:
+                case = prepare(recording, tid, lanes, stops, params)
+            except ReplayError:
+                continue
+            if crosses_a_line(case):
+                cases.append(case)
+        if not cases:
+            raise SystemExit("giveway replay: no track crosses a yield, stop or all-way-stop line of the map")
+        return cases
+    try:
+        ids = [int(v) for v in ego.split(",")]
+    except ValueError:
+        raise SystemExit(f"giveway replay: --ego {ego!r} must be track ids or auto") from None
+    try:
+        return [prepare(recording, tid, lanes, stops, params) for tid in ids]
+    except ReplayError as exc:
+        raise SystemExit(f"giveway replay: {exc}") from None
+
+
+def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> list[dict]:
+    from giveway.sim import closed_loop
+    from giveway.sim.params import load as sim_load
+
+    bridge = sim_load().bridge
+    loop = closed_loop.load()
+    vehicle = {**_vehicle_defaults(), **loop.vehicle}
+    setting = Setting(
+        policy=policy,
+        mode=args.ego_mode,
+        limits=Limits(max_accel=float(vehicle["max_accel"]), max_decel=float(vehicle["emergency_decel"])),
+        max_speed=float(vehicle["max_speed"]),
+        bridge=bridge,
+        dt=params.step_length,
+        until=recording.end,
+    )
+    runs = []
+    if policy == "never-yield":
+        for case in cases:
+            runs.append(_one(case, recording, lanes, setting, params, args, link=None, stamp=0.0, health=None))
+        return runs
+    from giveway.runtime import RuntimeConfig
+    from giveway.sim.pipeline import PipelineLink
+    from giveway.sim.stack import Stack
+
+    with Stack(args.workdir / "logs") as stack:
+        stack.start(None)
+        stack.serve_map(args.map, "--origin", f"{origin[0]},{origin[1]}")
+        link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]))
+        try:
+            stamp = 0.0
+            for case in cases:
+                runs.append(_one(case, recording, lanes, setting, params, args, link=link, stamp=stamp,
+                                 health=stack.dead))
+                stamp += recording.end - recording.start + 300.0
+        finally:
+            link.close()
+    return runs
+
+
+def _one(case, recording, lanes, setting, params, args, *, link, stamp, health) -> dict:
+    done = drive(case, recording, lanes, setting, link=link, stamp_base=stamp, health=health)
+    ego = done.track(case) if setting.mode == "pipeline" else case.track
+    priority = priority_tracks(recording, case, lanes, params)
+    verdict = judge(case, ego, recording, priority, params)
+    verdict["stale_steps"] = done.stale
+    verdict["steps"] = len(done.t)
+    verdict["_agreement"] = agreement(case, done, recording, priority)
+    if args.tracks_out is not None:
+        args.tracks_out.mkdir(parents=True, exist_ok=True)
+        tracks = {**recording.tracks, case.track.track_id: ego}
+        write_csv(Recording(recording.source, tracks), args.tracks_out / f"{setting.policy}_{case.track.track_id}.csv")
+    print(
+        f"{setting.policy} track {case.track.track_id}: {'ok' if verdict['success'] else 'FAIL'} "
+        f"at_fault={verdict['at_fault_collisions']} near_misses={verdict['near_misses']} "
+        f"progress={verdict['progress_ratio']}"
+    )
+    return verdict
+
+
+def _vehicle_defaults() -> dict:
+    from giveway.runtime.vehicle import VehicleParams
+
+    return VehicleParams.defaults()
