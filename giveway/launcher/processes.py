@@ -52,6 +52,12 @@ def _dies_with(parent: int) -> Callable[[], None]:
     return preexec
 
 
+def exit_with_parent(parent: int) -> None:
+    """For a process started some other way (a multiprocessing worker): SIGTERM to it when
+    its parent ``parent`` (pid) ends, and exit at once if that one is already gone."""
+    _dies_with(parent)()
+
+
 def giveway_argv(*args: str) -> list[str]:
     """The command line of ``giveway ARGS...`` run by this Python."""
     return [*GIVEWAY_CLI, *args]

@@ -57,6 +57,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="write every YieldDecision of the giveway policy here, one JSON line each, "
         "with its scenario and episode seed",
     )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="episodes run side by side, each worker with a pipeline of its own; the JSON is "
+        "the serial run's (default 1: one pipeline, episodes one after the other)",
+    )
     add_params_arguments(parser, str(sim_params.DEFAULT_PARAMS))
 
 
@@ -109,10 +117,10 @@ def _checked_inputs(args: argparse.Namespace, policies: list[str]):
     """(sim parameters, service settings) from the arguments, or None after saying on
     stderr what is wrong with them."""
     unknown = [p for p in policies if p not in POLICIES]
-    if unknown or args.episodes < 1:
+    if unknown or args.episodes < 1 or args.jobs < 1:
         print(
             f"giveway eval: unknown policy {unknown} (known: {', '.join(POLICIES)})"
-            " or --episodes < 1",
+            " or --episodes < 1 or --jobs < 1",
             file=sys.stderr,
         )
         return None
@@ -169,6 +177,7 @@ def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings
                     done=done,
                     settings=settings,
                     decisions_path=args.decisions,
+                    jobs=args.jobs,
                 )
             except RuntimeError as exc:
                 progress.stop()
@@ -218,7 +227,14 @@ class DecisionLog:
             self._file.close()
 
 
-def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path):
+def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1):
+    if jobs > 1:
+        from giveway.sim.workers import run_parallel
+
+        return run_parallel(
+            policy, episodes, jobs, params=params, outdir=outdir, workdir=workdir, noise=noise,
+            settings=settings, done=done, decisions_path=decisions_path,
+        )
     if policy != "giveway":
         return run_policy(policy, episodes, params, outdir, noise=noise, on_result=done)
     from giveway.sim.pipeline import PipelineLink

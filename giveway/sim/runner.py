@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from giveway.sim.episode import Episode
-from giveway.sim.params import SimParams
+from giveway.sim.params import BridgeParams, SimParams
 from giveway.sim.pipeline import PipelineLink
 from giveway.sim.results import Result
 from giveway.sim.scenarios import Scenario
@@ -27,10 +27,11 @@ def run_policy(
     on_result: Callable[[Result], None] | None = None,
     on_start: Callable[[Episode], None] | None = None,
 ) -> list[Result]:
-    """Episodes in order; for ``giveway`` the map service follows the scenario's network."""
+    """Episodes in order; for ``giveway`` the map service follows the scenario's network.
+    Episode k's pipeline time starts at ``stamp_bases(...)[k]``."""
     results = []
-    stamp = stamp_offset
-    for sc in scenarios:
+    scenarios = list(scenarios)
+    for sc, stamp in zip(scenarios, stamp_bases(len(scenarios), params.bridge, stamp_offset), strict=True):
         if policy == "giveway":
             assert stack is not None and link is not None
             if stack.map_net != sc.net:
@@ -54,11 +55,22 @@ def run_policy(
         if on_start is not None:
             on_start(episode)
         result = episode.run()
-        stamp += params.bridge.max_episode_s + 300.0 + params.bridge.stamp_gap
         results.append(result)
         if on_result is not None:
             on_result(result)
     return results
+
+
+def stamp_bases(n: int, bridge: BridgeParams, offset: float = 0.0) -> list[float]:
+    """[s] where the pipeline time of each of ``n`` episodes run in order on one bus starts:
+    each one an episode's length, 300 s and ``stamp_gap`` after the one before, so pipeline
+    time only moves forward. Summed one episode after the other, as a serial run always
+    did: a parallel run gives every episode the very same float."""
+    bases, stamp = [], offset
+    for _ in range(n):
+        bases.append(stamp)
+        stamp += bridge.max_episode_s + 300.0 + bridge.stamp_gap
+    return bases
 
 
 def summarize(results: list[Result]) -> dict[str, Any]:

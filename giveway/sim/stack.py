@@ -17,7 +17,8 @@ SERVICES = (("prediction", "prediction"), ("decider", "yield_decider"), ("fsm", 
 
 class Stack:
     """``settings``: extra command-line arguments per service (default: the closed loop's,
-    ``closed_loop.load().flags()``)."""
+    ``closed_loop.load().flags()``). ``die_with_parent``: the kernel stops every child when
+    the thread that started it ends (a parallel eval's worker killed outright leaves none)."""
 
     def __init__(
         self,
@@ -25,10 +26,12 @@ class Stack:
         *,
         vehicle: str = "ego",
         settings: dict[str, tuple[str, ...]] | None = None,
+        die_with_parent: bool = False,
     ) -> None:
         self.logdir = Path(logdir)
         self.logdir.mkdir(parents=True, exist_ok=True)
         self.vehicle = vehicle
+        self.die_with_parent = die_with_parent
         self.settings = closed_loop.load().flags() if settings is None else settings
         self.endpoint = ""
         self.procs: dict[str, subprocess.Popen] = {}
@@ -39,6 +42,7 @@ class Stack:
             processes.giveway_argv(*args),
             log=self.logdir / f"{name}.log",
             env={"GIVEWAY_VEHICLE": self.vehicle},
+            die_with_parent=self.die_with_parent,
         )
         self.procs[name] = proc
         return proc

@@ -1,0 +1,99 @@
+"""`giveway eval --jobs N` with the real pipeline: the serial run's JSON, and no process left
+behind after Ctrl-C or a failure (every process it starts carries a mark to find it by)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import pytest
+from conftest import REPO, wait_until
+
+from giveway.launcher import instance
+from giveway.launcher.processes import child_env
+
+pytestmark = pytest.mark.slow
+EPISODES = ["--suite", "left_turn", "--episodes", "3", "--seed", "1"]
+
+
+def _eval(tmp_path: Path, name: str, *args: str, tag: str = "") -> subprocess.Popen:
+    env = child_env({instance.MARK: tag} if tag else {})
+    return subprocess.Popen(
+        [sys.executable, "-m", "giveway.cli", "eval", *args, "--workdir", str(tmp_path / f"w-{name}")],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env,
+        start_new_session=True,  # its own process group, as a shell gives a command
+    )
+
+
+def _finish(proc: subprocess.Popen, timeout: float = 300) -> tuple[int, str]:
+    _, err = proc.communicate(timeout=timeout)
+    return proc.returncode, err
+
+
+def test_two_jobs_give_the_serial_runs_json(tmp_path: Path) -> None:
+    outs = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"jobs{jobs}.json"
+        decisions = tmp_path / f"jobs{jobs}.jsonl"
+        rc, err = _finish(_eval(
+            tmp_path, jobs, *EPISODES, "--policy", "giveway,never-yield", "--jobs", jobs,
+            "--json", str(out), "--decisions", str(decisions),
+        ))
+        assert rc == 0, err[-3000:]
+        outs[jobs] = out.read_bytes()
+        rows = [json.loads(line) for line in decisions.read_text().splitlines()]
+        keys = [r["episode"] for r in rows if r["episode"] is not None]
+        assert keys == sorted(keys) and set(keys) == {1000, 1001, 1002}, "episodes in the serial order"
+        assert all(r["episode"] is None for r in rows[: rows.index(next(r for r in rows if r["episode"]))])
+    assert outs["1"] == outs["2"]
+    per_episode = json.loads(outs["2"])["policies"]["giveway"]["per_episode"]
+    assert [r["episode_seed"] for r in per_episode] == [1000, 1001, 1002]
+
+
+def _cmdline(pid: int) -> list[str]:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    except (FileNotFoundError, ProcessLookupError):
+        return []
+
+
+def _left(tag: str) -> list[str]:
+    return [" ".join(_cmdline(p.pid)) for p in instance.marked(tag)]
+
+
+def _services(tag: str) -> int:
+    """How many of the mark's processes are a pipeline's router or services."""
+    return sum(bool({"serve", "router"} & set(_cmdline(p.pid))) for p in instance.marked(tag))
+
+
+def test_ctrl_c_stops_every_workers_pipeline(tmp_path: Path) -> None:
+    tag = f"jobs-{uuid.uuid4().hex[:8]}"
+    proc = _eval(
+        tmp_path, "int", "--suite", "left_turn", "--episodes", "6", "--seed", "1",
+        "--policy", "giveway", "--jobs", "2", "--json", str(tmp_path / "x.json"), tag=tag,
+    )
+    try:
+        # both workers' routers, map, prediction, decider and FSM
+        assert wait_until(lambda: _services(tag) >= 10, timeout=120), _left(tag)
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        rc, err = _finish(proc, timeout=60)
+        assert rc == 130, err[-3000:]
+        assert wait_until(lambda: not instance.marked(tag), timeout=10), _left(tag)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_a_workers_failure_fails_the_run_and_stops_every_pipeline(tmp_path: Path) -> None:
+    tag = f"jobs-{uuid.uuid4().hex[:8]}"
+    rc, err = _finish(_eval(
+        tmp_path, "fail", *EPISODES, "--policy", "giveway", "--jobs", "2",
+        "--pipeline-set", "decider:no_such_parameter=1", "--json", str(tmp_path / "x.json"), tag=tag,
+    ))
+    assert rc == 1, err[-3000:]
+    assert "policy giveway: job" in err and "decider" in err, err[-3000:]
+    assert not (tmp_path / "x.json").exists()
+    assert wait_until(lambda: not instance.marked(tag), timeout=10), _left(tag)
