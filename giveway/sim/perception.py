@@ -1,14 +1,13 @@
 """Perception as the bridge plays it: SUMO's ground truth of the other vehicles as an
-ObjectList, centred from front bumpers, within the field of view, with the noise profile's
-seeded misses and errors, delivered after its latency."""
+ObjectList, centred from front bumpers, through the noise profile (giveway.sim.noise: field
+of view, seeded misses, errors and ghosts), delivered after its latency."""
 
-import math
 import random
-from collections import deque
 
 import libsumo as traci
 
-from giveway.schemas.v1 import ObjectList, TrackedObject
+from giveway.schemas.v1 import ObjectList
+from giveway.sim.noise import Delay, Ghosts, Truth, perceive
 from giveway.sim.params import NoiseProfile
 from giveway.sim.sumo_io import center_pose, turn_signal
 
@@ -34,9 +33,9 @@ class Perception:
         self.noise = noise
         self.fov = noise.range or fov
         self.rng = rng
-        self.delay_steps = round(noise.latency / step)
-        self.ids: dict[str, int] = {}
-        self.queue: deque[ObjectList] = deque()
+        self.ids: dict[str, int] = {}  # SUMO vehicle id (or ghost-<n>) -> track id
+        self.delay: Delay[ObjectList] = Delay(noise.latency, step)
+        self.ghosts = Ghosts(noise, step)
         self._types: dict[str, tuple[float, float, float, str]] = {}
 
     def track_id(self, vid: str) -> int:
@@ -55,47 +54,25 @@ class Perception:
             )
         return self._types[type_id]
 
-    def observe(self, stamp: float, ego: str, ego_xy: tuple[float, float]) -> ObjectList | None:
-        n = self.noise
-        objs = []
+    def truth(self, ego: str) -> list[Truth]:
+        """Every vehicle but ego as SUMO has it, centred, in SUMO's order."""
+        out = []
         for vid in traci.vehicle.getIDList():
             if vid == ego:
                 continue
             length, width, height, cls = self.vtype(traci.vehicle.getTypeID(vid))
-            x, y, yaw = center_pose(
-                traci.vehicle.getPosition(vid), traci.vehicle.getAngle(vid), length
-            )
-            if math.hypot(x - ego_xy[0], y - ego_xy[1]) > self.fov:
-                continue
-            tid = self.track_id(vid)
-            if n.miss_probability and self.rng.random() < n.miss_probability:
-                continue
-            v = traci.vehicle.getSpeed(vid)
-            if n.position_sigma:
-                x += self.rng.gauss(0.0, n.position_sigma)
-                y += self.rng.gauss(0.0, n.position_sigma)
-            if n.heading_sigma:
-                yaw += self.rng.gauss(0.0, n.heading_sigma)
-            if n.speed_sigma:
-                v = max(0.0, v + self.rng.gauss(0.0, n.speed_sigma))
-            signal = None
-            if not (n.signal_miss_probability and self.rng.random() < n.signal_miss_probability):
-                signal = turn_signal(traci.vehicle.getSignals(vid))
-            objs.append(
-                TrackedObject(
-                    track_id=tid,
-                    x=x,
-                    y=y,
-                    yaw=math.remainder(yaw, math.tau),
-                    v=min(v, 99.0),
-                    width=min(width, 5.0),
-                    length=min(length, 30.0),
-                    height=min(height, 6.0),
-                    object_class=cls,
-                    turn_signal=signal,
+            x, y, yaw = center_pose(traci.vehicle.getPosition(vid), traci.vehicle.getAngle(vid), length)
+            out.append(
+                Truth(
+                    vid=vid, x=x, y=y, yaw=yaw, v=traci.vehicle.getSpeed(vid),
+                    length=length, width=width, height=height, object_class=cls,
+                    turn_signal=turn_signal(traci.vehicle.getSignals(vid)),
                 )
             )
-        self.queue.append(ObjectList(stamp=stamp, objects=objs))
-        if len(self.queue) > self.delay_steps:
-            return self.queue.popleft()
-        return None
+        return out
+
+    def observe(self, stamp: float, ego: str, ego_xy: tuple[float, float]) -> ObjectList | None:
+        """This step's frame goes in; the frame due after the latency comes out (None before)."""
+        objs = perceive(self.truth(ego), ego_xy, self.noise, self.fov, self.rng, self.track_id)
+        objs += self.ghosts.frame(ego_xy, self.fov, self.rng, self.track_id)
+        return self.delay(ObjectList(stamp=stamp, objects=objs))

@@ -35,6 +35,9 @@ noise:
     signal_miss_probability: 0.0   # [-]
     range: null             # [m] null: bridge.fov_range
     latency: 0.0            # [s]
+    ghost_rate: 0.0         # [1/s] no ghosts
+    ghost_duration: 0.5     # [s] a false track a tracker keeps for a few frames before dropping it
+    ghost_max_speed: 15.0   # [m/s] up to 54 km/h: as fast as the scenarios' traffic
   mild:
     position_sigma: 0.3
     heading_sigma: 0.03
@@ -51,3 +54,14 @@ noise:
     signal_miss_probability: 0.5
     range: 60.0
     latency: 0.3
+  urban:
+    # a busy street: boxes half a metre off, one in ten missed, parked cars and walls
+    # cutting the view to 60 m, a slower perception stack, now and then a ghost
+    position_sigma: 0.5
+    heading_sigma: 0.05
+    speed_sigma: 0.5
+    miss_probability: 0.1
+    signal_miss_probability: 0.3
+    range: 60.0
+    latency: 0.2
+    ghost_rate: 0.2         # one every 5 s of perception

@@ -159,6 +159,6 @@ def test_a_users_file_is_merged_over_the_defaults(tmp_path: Path) -> None:
     sim = tmp_path / "sim.yaml"
     sim.write_text("noise:\n  mild:\n    range: 80.0\n  custom:\n    latency: 0.2\n")
     p = load_params(SimParams, sim)
-    assert sorted(p.noise) == ["custom", "harsh", "mild", "none"]
+    assert sorted(p.noise) == ["custom", "harsh", "mild", "none", "urban"]
     assert p.noise["mild"].range == 80.0 and p.noise["mild"].position_sigma == 0.3
     assert p.noise["custom"] == p.noise["none"].model_copy(update={"latency": 0.2})
