@@ -36,19 +36,19 @@ class Truth:
     turn_signal: TurnSignal | None
 
 
-def tracked(tid: int, x: float, y: float, yaw: float, v: float, truth: Truth, signal: TurnSignal | None) -> TrackedObject:
-    """A TrackedObject, its values kept inside the schema's bounds."""
+def tracked(tid: int, seen: Truth) -> TrackedObject:
+    """What perception saw as a TrackedObject, its values kept inside the schema's bounds."""
     return TrackedObject(
         track_id=tid,
-        x=x,
-        y=y,
-        yaw=math.remainder(yaw, math.tau),
-        v=min(v, 99.0),
-        width=min(truth.width, 5.0),
-        length=min(truth.length, 30.0),
-        height=min(truth.height, 6.0),
-        object_class=truth.object_class,
-        turn_signal=signal,
+        x=seen.x,
+        y=seen.y,
+        yaw=math.remainder(seen.yaw, math.tau),
+        v=min(seen.v, 99.0),
+        width=min(seen.width, 5.0),
+        length=min(seen.length, 30.0),
+        height=min(seen.height, 6.0),
+        object_class=seen.object_class,
+        turn_signal=seen.turn_signal,
     )
 
 
@@ -83,7 +83,7 @@ def perceive(
         signal = obj.turn_signal
         if n.signal_miss_probability and rng.random() < n.signal_miss_probability:
             signal = None
-        objs.append(tracked(tid, x, y, yaw, v, obj, signal))
+        objs.append(tracked(tid, replace(obj, x=x, y=y, yaw=yaw, v=v, turn_signal=signal)))
     return objs
 
 
@@ -125,7 +125,7 @@ class Ghosts:
         self.live = [g for g in self.live if g.frames_left > 0]
         if rng.random() < self.chance:
             self.live.append(Ghost(self._draw(ego_xy, fov, rng), self.frames))
-        return [tracked(track_id(g.truth.vid), g.truth.x, g.truth.y, g.truth.yaw, g.truth.v, g.truth, None) for g in self.live]
+        return [tracked(track_id(g.truth.vid), g.truth) for g in self.live]
 
     def _draw(self, ego_xy: tuple[float, float], fov: float, rng: random.Random) -> Truth:
         self.count += 1

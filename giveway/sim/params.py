@@ -102,7 +102,8 @@ class NoiseProfile(_SimSection):
     range: float | None = Field(gt=0.0, description="[m] field of view; null: bridge.fov_range")
     latency: float = Field(ge=0.0, description="[s] objects are published this much after they were seen")
     ghost_rate: float = Field(
-        ge=0.0, description="[1/s] ghost objects (where there is none) appearing per second, anywhere in the field of view"
+        ge=0.0,
+        description="[1/s] ghost objects (where there is none) appearing per second, anywhere in the field of view",
     )
     ghost_duration: float = Field(gt=0.0, description="[s] how long a ghost object stays in the ObjectLists")
     ghost_max_speed: float = Field(
