@@ -66,10 +66,12 @@ def run_parallel(
     done: Callable[[Result], None],
     decisions_path: str | None = None,
 ) -> list[Result]:
-    """The episodes' results in the serial order; ``done`` is called as each one finishes."""
+    """The episodes' results in the serial order; ``done`` is called as each one finishes.
+    ``decisions_path``: the giveway policy's decisions, as a serial run writes them."""
+    decisions = decisions_path is not None and policy == "giveway"
     job = Job(
         policy, list(episodes), stamp_bases(len(episodes), params.bridge), params,
-        outdir, workdir, noise, settings, decisions_path is not None,
+        outdir, workdir, noise, settings, decisions,
     )
     n = worker_count(jobs, len(episodes))
     ctx = mp.get_context("spawn")  # no fork of a process with threads (the progress bar's)
@@ -90,7 +92,7 @@ def run_parallel(
         _stop(procs, at_once=True)
         raise
     _stop(procs, at_once=False)
-    if decisions_path is not None:
+    if decisions and decisions_path is not None:
         _merge_decisions(workdir / "decisions", n, job.episodes, Path(decisions_path))
     return in_serial_order(finished, len(episodes))
 
