@@ -119,7 +119,8 @@ def _collect(procs: list, answers: Any, n: int, done: Callable[[Result], None]) 
 
 def _stop(procs: list, *, at_once: bool) -> None:
     """Every worker ended: asked with SIGTERM (at once, or after ``STOP_GRACE`` for those
-    finishing on their own), killed after another ``STOP_GRACE``."""
+    finishing on their own), killed after another ``STOP_GRACE``; one that never started is skipped."""
+    procs = [proc for proc in procs if proc.pid is not None]
     if not at_once:
         for proc in procs:
             proc.join(STOP_GRACE)
