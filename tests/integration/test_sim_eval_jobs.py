@@ -69,7 +69,12 @@ def _services(tag: str) -> int:
     return sum(bool({"serve", "router"} & set(_cmdline(p.pid))) for p in instance.marked(tag))
 
 
-def test_ctrl_c_stops_every_workers_pipeline(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("how", "rc"),
+    [(signal.SIGINT, 130), (signal.SIGKILL, -signal.SIGKILL)],
+    ids=["ctrl-c", "eval-killed"],
+)
+def test_ctrl_c_or_a_killed_eval_leaves_no_worker_and_no_pipeline(tmp_path: Path, how, rc) -> None:
     tag = f"jobs-{uuid.uuid4().hex[:8]}"
     proc = _eval(
         tmp_path, "int", "--suite", "left_turn", "--episodes", "6", "--seed", "1",
@@ -78,10 +83,13 @@ def test_ctrl_c_stops_every_workers_pipeline(tmp_path: Path) -> None:
     try:
         # both workers' routers, map, prediction, decider and FSM
         assert wait_until(lambda: _services(tag) >= 10, timeout=120), _left(tag)
-        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
-        rc, err = _finish(proc, timeout=60)
-        assert rc == 130, err[-3000:]
-        assert wait_until(lambda: not instance.marked(tag), timeout=10), _left(tag)
+        if how == signal.SIGINT:
+            os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        else:
+            proc.kill()  # the eval alone, outright: its workers and their pipelines are orphans
+        code, err = _finish(proc, timeout=60)
+        assert code == rc, err[-3000:]
+        assert wait_until(lambda: not instance.marked(tag), timeout=30), _left(tag)
     finally:
         if proc.poll() is None:
             proc.kill()
