@@ -21,6 +21,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "fsm": ("giveway.services.fsm.cli", "behaviour state machine service (YieldStop / YieldWait ...)"),
     "router": ("giveway.runtime.router", "a Zenoh router (Python session in router mode)"),
     "echo": ("giveway.tools.echo", "print every v1 message of a vehicle, decoded (a recorder)"),
+    "record": ("giveway.record.cli", "record every stream of a vehicle into an MCAP file"),
+    "play": ("giveway.record.play_cli", "play a recording's input streams back onto the bus, compare the answers"),
     "up": ("giveway.launcher.cli", "start a placement's routers and services as supervised processes"),
     "down": ("giveway.launcher.instance", "stop a placement started by `giveway up` and remove what it left"),
     "bench": ("giveway.bench.cli", "benchmarks: per-stage compute, end-to-end latency and its floor"),

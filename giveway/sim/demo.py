@@ -17,7 +17,7 @@ from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.bridge_cli import decision_printer, verdict_line
 from giveway.sim.episode import Episode
-from giveway.sim.record import decision_line
+from giveway.sim.record import decision_line, jsonl_paths, mcap_paths, recorded
 from giveway.sim.results import Trace
 from giveway.sim.stack import Stack
 
@@ -37,8 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--logs", help="keep the services' logs here (default: temporary)")
     parser.add_argument(
         "--record",
-        metavar="JSONL",
-        help="write every YieldDecision (with its agent verdicts) here, one JSON object per line",
+        metavar="FILE",
+        action="append",
+        default=[],
+        help="FILE.jsonl: every YieldDecision (with its agent verdicts), one JSON object per line; "
+        "FILE.mcap: every stream of the vehicle as it was on the wire (giveway record); repeatable",
     )
 
 
@@ -59,9 +62,11 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {sc.name} episode {sc.episode_seed}: priority flow {sc.density} veh/h, "
             f"ego departs at {sc.ego_depart:.1f} s"
         )
-        with Stack(logs) as stack:
+        with Stack(logs) as stack, contextlib.ExitStack() as recording:
             endpoint = stack.start(sc.net)
             emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")
+            for path in mcap_paths(args.record):
+                recording.enter_context(recorded(path, RuntimeConfig(connect=[endpoint]), emit))
             ran = _run_episode(sc, params, stack=stack, endpoint=endpoint, work=work, args=args, emit=emit)
             if ran is None:
                 return 1
@@ -91,11 +96,10 @@ def _run_episode(sc, params, *, stack: Stack, endpoint: str, work: Path, args: a
         emit, lambda: episodes[0] if episodes else None
     )
     with contextlib.ExitStack() as files:
-        if args.record:
-            record = files.enter_context(Path(args.record).open("w"))
-            on_decision = _recording(printer, record, lambda: episodes[0] if episodes else None)
-        else:
-            on_decision = printer
+        on_decision = printer
+        for path in jsonl_paths(args.record):
+            record = files.enter_context(Path(path).open("w"))
+            on_decision = _recording(on_decision, record, lambda: episodes[0] if episodes else None)
         link = PipelineLink(RuntimeConfig(connect=[endpoint]), on_decision=on_decision)
         trace = Trace()
         try:
@@ -134,7 +138,8 @@ def _show_dead_logs(stack: Stack, emit) -> None:
 
 
 def _recording(printer, record, episode):
-    """The printer, and each decision as one JSON line (giveway.sim.record.decision_line)."""
+    """The printer (or the chain before), and each decision as one JSON line
+    (giveway.sim.record.decision_line)."""
 
     def on_decision(msg) -> None:
         printer(msg)
