@@ -1,5 +1,5 @@
 """``giveway record``: every stream of a vehicle into an MCAP file, until Ctrl-C, SIGTERM or
-``--duration``. Exit 1 when anything was dropped or rejected (the file is still complete
+``--duration`` or ``--count`` messages. Exit 1 when anything was dropped or rejected (the file is still complete
 up to that)."""
 
 import argparse
@@ -15,6 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", action="append", default=[], help="endpoint of a router or peer")
     parser.add_argument("--out", default="giveway.mcap", help="MCAP file to write (default ./giveway.mcap)")
     parser.add_argument("--duration", type=float, default=0.0, help="[s] wall time to record (0: until stopped)")
+    parser.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     parser.add_argument(
         "--queue-mb", type=float, default=512.0,
         help="[MiB] messages waiting to be written; beyond it they are dropped and counted",
@@ -27,7 +28,13 @@ def run(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
     recorder = Recorder(args.out, cfg, max_queue_bytes=int(args.queue_mb * (1 << 20)))
-    print(f"recording giveway/{cfg.vehicle}/** to {args.out}", flush=True)
+    ready = recorder.wait_ready()
+    print(f"recording giveway/{cfg.vehicle}/** to {args.out}" + ("" if ready else " (no probe came back yet)"),
+          flush=True)
+    if args.count > 0:
+        threading.Thread(
+            target=lambda: recorder.wait_received(args.count, None) and done.set(), daemon=True
+        ).start()
     done.wait(args.duration if args.duration > 0 else None)
     summary = recorder.close()
     print("\n".join(summary.lines()), flush=True)

@@ -74,6 +74,7 @@ class Recorder:
         self._dropped: dict[str, int] = {}
         self._probed: set[str] = set()
         self._failure: str | None = None  # the last error writing the file, if any
+        self._received = 0  # samples of the vehicle's streams that came in (dropped ones too)
         self._started = time.monotonic()
         self._own_session = session is None
         self.session = session if session is not None else zenoh.open(zenoh_config(runtime))
@@ -90,6 +91,7 @@ class Recorder:
             return
         data = sample.payload.to_bytes()
         with self._cond:
+            self._received += 1
             if self._queued_bytes + len(data) > self._max_bytes:
                 self._dropped[key] = self._dropped.get(key, 0) + 1
                 return
@@ -144,6 +146,11 @@ class Recorder:
             self._sink.reject(key, data, log_time=log_time, reason=f"{type(exc).__name__}: {exc}")
             return
         self._sink.write(key, data, log_time=log_time, stamp=env.stamp, seq=env.seq)
+
+    def wait_received(self, count: int, timeout: float) -> bool:
+        """Wait up to ``timeout`` [s] until ``count`` samples came in (written, rejected or dropped)."""
+        with self._cond:
+            return self._cond.wait_for(lambda: self._received >= count, timeout)
 
     def dropped(self) -> int:
         with self._cond:

@@ -6,6 +6,7 @@ step and drives ego with the FSM's behavior/state. Exit 0 when the episode ran.
 """
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -17,6 +18,7 @@ from giveway.runtime.params import ParamsError
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.episode import POLICIES, Episode
+from giveway.sim.record import decision_line, jsonl_paths, mcap_paths, recorded
 from giveway.sim.warmup import WARMUP_LEAD
 
 # [s] how long the bridge listens for the running pipeline's time before its first frame
@@ -50,6 +52,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--keep-sumo-output", metavar="DIR", help="keep SUMO's ssm/collision/tripinfo XML here"
     )
     parser.add_argument("--quiet", action="store_true", help="do not print state changes")
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        action="append",
+        default=[],
+        help="FILE.jsonl: every YieldDecision as one JSON line; FILE.mcap: every stream of the vehicle "
+        "as it was on the wire (giveway record); repeatable",
+    )
     add_params_arguments(parser, str(sim_params.DEFAULT_PARAMS))
     add_runtime_arguments(parser)
 
@@ -73,8 +83,13 @@ def run(args: argparse.Namespace) -> int:
         emit = (lambda _m: None) if args.quiet else (lambda m: print(m, flush=True))
         episodes: list[Episode] = []
         stamp_base = 0.0  # a baseline policy drives ego without a pipeline: no time to follow
+        files = contextlib.ExitStack()
+        for path in mcap_paths(args.record):
+            files.enter_context(recorded(path, runtime_from_args(args), lambda m: print(m, flush=True)))
         if args.policy == "giveway":
-            link, stamp_base = _pipeline_link(args, params, emit, lambda: episodes[0] if episodes else None)
+            link, stamp_base = _pipeline_link(
+                args, params, emit, lambda: episodes[0] if episodes else None, files=files
+            )
         try:
             episodes.append(
                 Episode(
@@ -99,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             if link is not None:
                 link.close()
+            files.close()
     print(verdict_line(result), flush=True)
     if args.json_out:
         Path(args.json_out).write_text(
@@ -117,13 +133,22 @@ def _scenario(args: argparse.Namespace, workdir: Path) -> scenarios.Scenario:
     return scenarios.build(args.scenario, workdir, seed)
 
 
-def _pipeline_link(args: argparse.Namespace, params, emit, episode):
+def _pipeline_link(args: argparse.Namespace, params, emit, episode, *, files: contextlib.ExitStack):
     """(the link to the pipeline on the bus, where this run's pipeline time starts); it
-    prints the decisions unless ``--quiet`` (``episode()``: the running Episode)."""
+    prints the decisions unless ``--quiet`` (``episode()``: the running Episode) and writes
+    them to the ``--record`` .jsonl files (opened in ``files``)."""
     from giveway.sim.pipeline import PipelineLink
 
-    printer = decision_printer(emit, episode)
-    link = PipelineLink(runtime_from_args(args), on_decision=None if args.quiet else printer)
+    outs = [files.enter_context(Path(p).open("w")) for p in jsonl_paths(args.record)]
+    printer = None if args.quiet else decision_printer(emit, episode)
+
+    def on_decision(msg) -> None:
+        if printer is not None:
+            printer(msg)
+        for out in outs:
+            out.write(json.dumps(decision_line(msg, episode())) + "\n")
+
+    link = PipelineLink(runtime_from_args(args), on_decision=on_decision if printer or outs else None)
     return link, stamp_base_after(link.pipeline_time(PIPELINE_TIME_WAIT_S), params.bridge.stamp_gap)
 
 

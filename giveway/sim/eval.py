@@ -1,6 +1,7 @@
 """``giveway eval``: every policy on the same episodes of a suite or your network, judged."""
 
 import argparse
+import contextlib
 import json
 import sys
 import tempfile
@@ -13,7 +14,7 @@ from giveway.runtime.params import ParamsError
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.episode import POLICIES
-from giveway.sim.record import decision_line
+from giveway.sim.record import decision_line, jsonl_paths, mcap_paths, recorded
 from giveway.sim.runner import report, run_policy, summarize
 
 
@@ -64,6 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="episodes run side by side, each worker with a pipeline of its own; the JSON is "
         "the serial run's (default 1: one pipeline, episodes one after the other)",
+    )
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        action="append",
+        default=[],
+        help="FILE.jsonl: as --decisions; FILE.mcap: every stream of the giveway policy's episodes "
+        "as it was on the wire (giveway record, giveway play); repeatable",
     )
     add_params_arguments(parser, str(sim_params.DEFAULT_PARAMS))
 
@@ -176,7 +185,8 @@ def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings
                     noise=args.noise,
                     done=done,
                     settings=settings,
-                    decisions_path=args.decisions,
+                    decisions_path=args.decisions or next(iter(jsonl_paths(args.record)), None),
+                    mcap=mcap_paths(args.record),
                     jobs=args.jobs,
                 )
             except RuntimeError as exc:
@@ -227,8 +237,11 @@ class DecisionLog:
             self._file.close()
 
 
-def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1):
+def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1,
+             mcap=()):
     if jobs > 1:
+        if mcap:
+            raise RuntimeError("--record FILE.mcap records the one pipeline of --jobs 1")
         from giveway.sim.workers import run_parallel
 
         return run_parallel(
@@ -241,8 +254,10 @@ def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings
     from giveway.sim.stack import Stack
 
     log = DecisionLog(Path(decisions_path)) if decisions_path else None
-    with Stack(workdir / "logs", settings=settings) as stack:
+    with Stack(workdir / "logs", settings=settings) as stack, contextlib.ExitStack() as recording:
         stack.start(episodes[0].net)
+        for path in mcap:
+            recording.enter_context(recorded(path, RuntimeConfig(connect=[stack.endpoint]), _tell))
         link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]), on_decision=log)
         try:
             return run_policy(
@@ -260,3 +275,7 @@ def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings
             link.close()
             if log is not None:
                 log.close()
+
+
+def _tell(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
