@@ -25,7 +25,7 @@ from rich.table import Table
 
 from giveway.bench.cores import core_bench
 from giveway.bench.floor import HOPS, measure_floor
-from giveway.bench.pipeline import run_pipeline, start_stack
+from giveway.bench.pipeline import attach_recorder, run_pipeline, start_stack
 from giveway.bench.stalls import measure_stalls
 from giveway.schemas import v2
 from giveway.services.fsm.machine import transition as fsm_transition
@@ -44,6 +44,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=30.0, help="[s] measured per agent count")
     parser.add_argument("--json", dest="json_out", default=None, metavar="OUT")
     parser.add_argument("--plot", default=None, metavar="PNG", help="write e2e latency vs agents")
+    parser.add_argument("--record", default=None, metavar="DIR",
+                        help="attach a recorder (giveway record) writing DIR/<agents>.mcap during each run")
+    parser.add_argument("--no-foxglove", dest="foxglove", action="store_false",
+                        help="with --record: only the wire channels, no viewer channels")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
             compute, ratio, identical = measure_compute(n)
             stack = start_stack(str(Path(logdir) / str(n)))
             try:
+                if args.record:
+                    Path(args.record).mkdir(parents=True, exist_ok=True)
+                    attach_recorder(stack, Path(args.record) / f"{n}.mcap", foxglove=args.foxglove)
                 time.sleep(2.0)  # let the services open their sessions before the map is latched
                 pipe = run_pipeline(stack, n, rate=args.rate, seconds=args.seconds)
                 silent = [h for h in HOPS if h not in pipe.sizes]

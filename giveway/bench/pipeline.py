@@ -40,6 +40,22 @@ def start_stack(logdir: str) -> Stack:
     return stack
 
 
+def attach_recorder(stack: Stack, out: Path, *, foxglove: bool = True, timeout: float = 60.0) -> None:
+    """A ``giveway record`` process on the stack's router, writing ``out``, started before the
+    measured run and stopped with the stack (its CPU shows as ``recorder``); returns once it
+    says it records (its probe came back through the bus)."""
+    from giveway.launcher import processes
+
+    log = Path(stack.logdir) / "recorder.log"
+    argv = ["record", "--connect", stack.endpoint, "--out", str(out)] + ([] if foxglove else ["--no-foxglove"])
+    stack.procs["recorder"] = proc = processes.spawn(processes.giveway_argv(*argv), log=log)
+    deadline = time.monotonic() + timeout
+    while "recording giveway/" not in (log.read_text() if log.is_file() else ""):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"the recorder did not start: see {log}")
+        time.sleep(0.1)
+
+
 @dataclass
 class RunResult:
     latencies_ms: list[float]

@@ -15,6 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", action="append", default=[], help="endpoint of a router or peer")
     parser.add_argument("--out", default="giveway.mcap", help="MCAP file to write (default ./giveway.mcap)")
     parser.add_argument("--duration", type=float, default=0.0, help="[s] wall time to record (0: until stopped)")
+    parser.add_argument("--foxglove", action=argparse.BooleanOptionalAction, default=True,
+                        help="also write the viewer channels (/giveway/<vehicle>/viz/...; default on)")
     parser.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     parser.add_argument(
         "--queue-mb", type=float, default=512.0,
@@ -27,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
-    recorder = Recorder(args.out, cfg, max_queue_bytes=int(args.queue_mb * (1 << 20)))
+    recorder = Recorder(args.out, cfg, max_queue_bytes=int(args.queue_mb * (1 << 20)), foxglove=args.foxglove)
     ready = recorder.wait_ready()
     print(f"recording giveway/{cfg.vehicle}/** to {args.out}" + ("" if ready else " (no probe came back yet)"),
           flush=True)

@@ -17,6 +17,7 @@ from pathlib import Path
 import zenoh
 
 from giveway.record.channels import stream_of_key
+from giveway.record.visual import Visualizer
 from giveway.record.writer import McapSink
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace, SchemaError, decode_envelope
@@ -34,6 +35,7 @@ class Summary:
     dropped: dict[str, int]
     reasons: list[str] = field(default_factory=list)
     seconds: float = 0.0
+    visual: dict[str, int] = field(default_factory=dict)
 
     @property
     def total(self) -> int:
@@ -46,8 +48,10 @@ class Summary:
             f"to {self.path} (dropped {sum(self.dropped.values())}, rejected {sum(self.rejected.values())})"
         ]
         out += [f"  {key}: {n}" for key, n in sorted(self.written.items())]
+        if self.visual:
+            out.append(f"  and {sum(self.visual.values())} messages on {len(self.visual)} Foxglove channels")
         out += [f"  DROPPED {key}: {n} (queue full)" for key, n in sorted(self.dropped.items())]
-        out += [f"  REJECTED {reason}" for reason in self.reasons]
+        out += [f"  ! {reason}" for reason in self.reasons]
         return out
 
 
@@ -62,10 +66,13 @@ class Recorder:
         *,
         max_queue_bytes: int = DEFAULT_QUEUE_BYTES,
         session: zenoh.Session | None = None,
+        foxglove: bool = True,
     ) -> None:
         self.keys = KeySpace(runtime.vehicle)
         self._runtime = runtime
         self._sink = McapSink(Path(out))
+        self._visualizer = Visualizer() if foxglove else None
+        self._viz_prefix = f"/giveway/{self.keys.vehicle}/viz/"
         self._max_bytes = max_queue_bytes
         self._queue: deque[tuple[str, bytes, int]] = deque()
         self._queued_bytes = 0
@@ -146,6 +153,14 @@ class Recorder:
             self._sink.reject(key, data, log_time=log_time, reason=f"{type(exc).__name__}: {exc}")
             return
         self._sink.write(key, data, log_time=log_time, stamp=env.stamp, seq=env.seq)
+        if self._visualizer is not None:
+            try:
+                visuals = self._visualizer.visuals(stream.path, env.message, log_time)
+            except Exception as exc:  # a picture that cannot be drawn is no reason to lose data
+                self._sink.counts.reasons.append(f"{key}: no visual ({type(exc).__name__}: {exc})")
+                return
+            for v in visuals:
+                self._sink.write_visual(self._viz_prefix + v.topic, v.schema, v.data, log_time=log_time)
 
     def wait_received(self, count: int, timeout: float) -> bool:
         """Wait up to ``timeout`` [s] until ``count`` samples came in (written, rejected or dropped)."""
@@ -174,6 +189,7 @@ class Recorder:
             dropped=dict(self._dropped),
             reasons=list(counts.reasons) + ([f"writing failed: {self._failure}"] if self._failure else []),
             seconds=time.monotonic() - self._started,
+            visual=dict(counts.visual),
         )
         self._sink.close(
             {

@@ -1,6 +1,7 @@
 """An MCAP file of wire messages: one channel per key, registered when its first message
 comes, each message written as received (``mcap`` library; this code writes no format)."""
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -19,6 +20,19 @@ from giveway.record.channels import (
 PROFILE = "giveway"
 
 
+def visual_schema(name: str) -> tuple[str, str, bytes]:
+    """(name, encoding, data) of a viewer channel's schema: Foxglove's own (protobuf file
+    descriptors, from foxglove-sdk) or the plot channel's JSON Schema."""
+    from giveway.record.visual import PLOT_SCHEMA
+
+    if name == PLOT_SCHEMA["title"]:
+        return name, SCHEMA_ENCODING, json.dumps(PLOT_SCHEMA).encode()
+    import foxglove.messages as fx
+
+    schema = getattr(fx, name.removeprefix("foxglove.")).get_schema()
+    return schema.name, schema.encoding, bytes(schema.data)
+
+
 @dataclass
 class Counts:
     """What went into the file, per key: written messages, and rejected ones with the first
@@ -27,6 +41,7 @@ class Counts:
     written: dict[str, int] = field(default_factory=dict)
     rejected: dict[str, int] = field(default_factory=dict)
     reasons: list[str] = field(default_factory=list)
+    visual: dict[str, int] = field(default_factory=dict)  # viewer channels (giveway.record.visual)
 
     def add(self, table: dict[str, int], key: str) -> None:
         table[key] = table.get(key, 0) + 1
@@ -68,6 +83,18 @@ class McapSink:
         publish = max(0, int(round(stamp * 1e9)))
         self._writer.add_message(self._channel(key), log_time, data, publish, seq & 0xFFFFFFFF)
         self.counts.add(self.counts.written, key)
+
+    def write_visual(self, topic: str, schema: str, data: bytes, *, log_time: int) -> None:
+        """One message of a viewer channel (giveway.record.visual): a Foxglove schema in
+        protobuf, or the plot channel in JSON."""
+        if topic not in self._channels:
+            name, encoding, raw = visual_schema(schema)
+            if name not in self._schemas:
+                self._schemas[name] = self._writer.register_schema(name, encoding, raw)
+            message_encoding = "json" if encoding == SCHEMA_ENCODING else "protobuf"
+            self._channels[topic] = self._writer.register_channel(topic, message_encoding, self._schemas[name])
+        self._writer.add_message(self._channels[topic], log_time, data, log_time)
+        self.counts.add(self.counts.visual, topic)
 
     def reject(self, key: str, data: bytes, *, log_time: int, reason: str) -> None:
         """A message that is no valid envelope of its key's stream: kept on the key's

@@ -45,6 +45,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        help="write the episode's explaining figure here (DIR/<scenario>-<episode>.png: bird's-eye view "
+        "and timeline), from the .mcap --record or DIR/<scenario>-<episode>.mcap",
+    )
+    parser.add_argument(
+        "--foxglove",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="in a .mcap --record, also the viewer channels (giveway.record.visual; default on)",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     from giveway.sim.plot import birdseye
 
@@ -65,8 +79,8 @@ def run(args: argparse.Namespace) -> int:
         with Stack(logs) as stack, contextlib.ExitStack() as recording:
             endpoint = stack.start(sc.net)
             emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")
-            for path in mcap_paths(args.record):
-                recording.enter_context(recorded(path, RuntimeConfig(connect=[endpoint]), emit))
+            for path in _mcaps(args, sc):
+                recording.enter_context(recorded(path, RuntimeConfig(connect=[endpoint]), emit, foxglove=args.foxglove))
             ran = _run_episode(sc, params, stack=stack, endpoint=endpoint, work=work, args=args, emit=emit)
             if ran is None:
                 return 1
@@ -75,6 +89,12 @@ def run(args: argparse.Namespace) -> int:
         if dead:
             emit(f"warning: these processes died during the episode: {', '.join(dead)}")
         png = birdseye(sc.net, trace, result, Path(args.png))
+    if args.report:
+        from giveway.record.report import episode_figure
+
+        figure = Path(args.report) / f"{sc.name}-{sc.episode_seed}.png"
+        title = f"{sc.name} episode {sc.episode_seed}: {'success' if result.success else 'FAILED'}"
+        emit(f"explaining figure: {episode_figure(Path(_mcaps(args, sc)[0]), figure, title=title).resolve()}")
     emit(verdict_line(result))
     waits = sorted(episode.answer_wall)
     if waits:
@@ -84,6 +104,14 @@ def run(args: argparse.Namespace) -> int:
         )
     emit(f"bird's-eye plot: {png.resolve()}  ({time.monotonic() - started:.1f} s in all)")
     return 0 if not dead else 1
+
+
+def _mcaps(args: argparse.Namespace, sc) -> list[str]:
+    """The .mcap files to record: those of --record, or with --report and none, one in DIR."""
+    paths = mcap_paths(args.record)
+    if args.report and not paths:
+        paths = [str(Path(args.report) / f"{sc.name}-{sc.episode_seed}.mcap")]
+    return paths
 
 
 def _run_episode(sc, params, *, stack: Stack, endpoint: str, work: Path, args: argparse.Namespace, emit):

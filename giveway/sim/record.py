@@ -47,12 +47,15 @@ def mcap_paths(paths: list[str] | None) -> list[str]:
 
 
 @contextlib.contextmanager
-def recorded(path: str, runtime: RuntimeConfig, emit: Callable[[str], None]) -> Iterator[Any]:
+def recorded(
+    path: str, runtime: RuntimeConfig, emit: Callable[[str], None], *, foxglove: bool = True
+) -> Iterator[Any]:
     """An MCAP recorder of the bus for the ``with`` block, recording before it returns (its
-    subscriptions reach the router); its counts and drops are told at the end."""
+    subscriptions reach the router), with the viewer channels unless not ``foxglove``; its
+    counts and drops are told at the end."""
     from giveway.record.recorder import Recorder
 
-    recorder = Recorder(Path(path), runtime)
+    recorder = Recorder(Path(path), runtime, foxglove=foxglove)
     try:
         if not recorder.wait_ready():
             emit(f"warning: the recorder of {path} got no probe through the bus; recording anyway")

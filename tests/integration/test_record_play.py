@@ -12,6 +12,7 @@ from pathlib import Path
 import jsonschema
 import msgpack
 import pytest
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
 from giveway.record.channels import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_name, stream_of_key
@@ -23,6 +24,7 @@ from giveway.sim.stack import Stack
 pytestmark = pytest.mark.slow
 KEYS = KeySpace("ego")
 SCENARIO, EPISODE_SEED = "roundabout", 1002  # the demo's default: --episode 2 --seed 1
+VIZ = "/giveway/ego/viz/"
 STREAM_KEYS = {
     KEYS.stream(p) for p in ("map/lanes", "map/stop_lines", "ego/state", "ego/route", "perception/objects",
                              "prediction/objects", "decision/yield", "behavior/state")
@@ -59,7 +61,7 @@ def test_the_recording_has_every_stream_with_its_schema(demo):
         reader = make_reader(f)
         summary = reader.get_summary()
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-    channels = {c.topic: c for c in summary.channels.values()}
+    channels = {c.topic: c for c in summary.channels.values() if not c.topic.startswith(VIZ)}
     assert set(channels) == STREAM_KEYS  # and no rejected channel
     for topic, channel in channels.items():
         schema = summary.schemas[channel.schema_id]
@@ -76,6 +78,8 @@ def test_every_message_validates_with_its_channel_schema_and_the_counts_match_th
     validators, seen = {}, {}
     with mcap.open("rb") as f:
         for schema, channel, message in make_reader(f).iter_messages():
+            if channel.topic.startswith(VIZ):
+                continue
             if schema.id not in validators:
                 validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
             validators[schema.id].validate(as_json(msgpack.unpackb(message.data)))
@@ -99,6 +103,44 @@ def test_every_message_validates_with_its_channel_schema_and_the_counts_match_th
     assert {round(s, 6) for s in stamps} <= answered
     egos = {round(r.envelope.stamp, 6) for r in recorded if r.stream.path == "ego/state"}
     assert {round(s, 6) for s in stamps} <= egos
+
+
+def protobuf_class(schema):
+    pool = descriptor_pool.DescriptorPool()
+    for file in descriptor_pb2.FileDescriptorSet.FromString(schema.data).file:
+        pool.Add(file)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+def test_the_viewer_channels_decode_with_the_schemas_they_claim_and_follow_the_streams(demo):
+    mcap = demo[0]
+    counts, classes, kinds = {}, {}, set()
+    with mcap.open("rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            topic = channel.topic
+            counts[topic] = counts.get(topic, 0) + 1
+            if not topic.startswith(VIZ):
+                continue
+            if channel.message_encoding == "protobuf":
+                assert schema.encoding == "protobuf" and schema.name in ("foxglove.SceneUpdate", "foxglove.Log")
+                if schema.id not in classes:
+                    classes[schema.id] = protobuf_class(schema)
+                decoded = classes[schema.id].FromString(message.data)
+                if schema.name == "foxglove.SceneUpdate":
+                    assert all(e.frame_id == "map" for e in decoded.entities)
+            else:
+                assert (channel.message_encoding, schema.encoding) == ("json", "jsonschema")
+                row = json.loads(message.data)
+                jsonschema.validate(row, json.loads(schema.data))
+                kinds.add(row["decision"])
+    viz = {t.removeprefix(VIZ): n for t, n in counts.items() if t.startswith(VIZ)}
+    assert set(viz) == {"map", "ego", "objects", "predictions", "decision", "log", "plot"}
+    assert viz["ego"] == counts[KEYS.stream("ego/state")]
+    assert viz["objects"] == counts[KEYS.stream("perception/objects")]
+    assert viz["predictions"] == counts[KEYS.stream("prediction/objects")]
+    assert viz["plot"] == counts[KEYS.stream("behavior/state")]
+    assert viz["map"] == 2  # lanes, then stop lines; the republishes draw nothing new
+    assert {"yield", "clear", "committed"} <= kinds
 
 
 def _play(mcap: Path, tmp: Path, decider_sets: tuple[str, ...] = ()) -> tuple[subprocess.CompletedProcess, dict]:
