@@ -44,23 +44,25 @@ def _smallest_ttc(d: YieldDecision | None) -> tuple[float | None, int | None]:
     return (best.ttc, best.track_id) if best else (None, None)
 
 
-def episode_data(messages: list[Recorded], *, since: float, t0: float) -> EpisodeData:
-    """The steps from pipeline time ``since`` on (``t`` = stamp - ``t0``), with the FSM's and
-    the decider's answer to each, the map, and where ego stopped and went."""
+def episode_data(
+    messages: list[Recorded], *, since: float, t0: float, until: float = math.inf
+) -> EpisodeData:
+    """The steps from pipeline time ``since`` to ``until`` (``t`` = stamp - ``t0``), with the
+    FSM's and the decider's answer to each, the map they had, and where ego stopped and went."""
     data = EpisodeData()
     states = _first_per_source(messages, "behavior/state")
     decisions = _first_per_source(messages, "decision/yield")
     for r in messages:
         msg = r.envelope.message
-        if isinstance(msg, MapLanes):
-            data.lanes = msg
-        elif isinstance(msg, StopLines):
+        if isinstance(msg, MapLanes) and not data.t:
+            data.lanes = msg  # the newest map before the episode's first step
+        elif isinstance(msg, StopLines) and not data.t:
             data.stops = msg
-        elif isinstance(msg, EgoState) and msg.stamp >= since:
+        elif isinstance(msg, EgoState) and since <= msg.stamp <= until:
             _add_step(data, msg, states.get(round(msg.stamp, 6)), decisions.get(round(msg.stamp, 6)), t0)
     data.stop_line = next((getattr(decisions[k].decision, "stop_line", None) for k in sorted(decisions)
-                           if k >= since and decisions[k].decision.kind == "yield"), None)
-    data.others = _others_near(messages, data, since)
+                           if since <= k <= until and decisions[k].decision.kind == "yield"), None)
+    data.others = _others_near(messages, data, since, until)
     data.stopped, data.went = stops_and_goes(data.speed)
     return data
 
@@ -78,7 +80,9 @@ def _add_step(data: EpisodeData, ego: EgoState, state: BehaviorState | None, dec
     data.ttc_agent.append(agent)
 
 
-def _others_near(messages: list[Recorded], data: EpisodeData, since: float) -> dict[int, list[tuple[float, float]]]:
+def _others_near(
+    messages: list[Recorded], data: EpisodeData, since: float, until: float
+) -> dict[int, list[tuple[float, float]]]:
     """Each other vehicle's path within ``NEAR`` of the stop line ego first yielded at (of
     ego's first position when it never yielded)."""
     centre = data.xy[0] if data.xy else (0.0, 0.0)
@@ -88,7 +92,7 @@ def _others_near(messages: list[Recorded], data: EpisodeData, since: float) -> d
     out: dict[int, list[tuple[float, float]]] = {}
     for r in messages:
         msg = r.envelope.message
-        if isinstance(msg, ObjectList) and msg.stamp >= since:
+        if isinstance(msg, ObjectList) and since <= msg.stamp <= until:
             for o in msg.objects:
                 if math.hypot(o.x - centre[0], o.y - centre[1]) <= NEAR:
                     out.setdefault(o.track_id, []).append((o.x, o.y))

@@ -113,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json_out).write_text(json.dumps(summary, indent=2))
         if args.report:
             report(summary, Path(args.report))
+            if "giveway" in policies:
+                _episode_figures(Path(_mcaps(args)[0]), episodes, summary, params, Path(args.report))
     for name, p in summary["policies"].items():
         print(
             f"{name:12s} episodes={p['episodes']} success={p['success_ratio']:.3f} collisions={p['collisions']} "
@@ -186,7 +188,7 @@ def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings
                     done=done,
                     settings=settings,
                     decisions_path=args.decisions or next(iter(jsonl_paths(args.record)), None),
-                    mcap=mcap_paths(args.record),
+                    mcap=_mcaps(args) if policy == "giveway" else [],
                     jobs=args.jobs,
                 )
             except RuntimeError as exc:
@@ -275,6 +277,27 @@ def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings
             link.close()
             if log is not None:
                 log.close()
+
+
+def _mcaps(args: argparse.Namespace) -> list[str]:
+    """The .mcap files the giveway policy's episodes go into: --record's, or with --report
+    and none, DIR/giveway.mcap (the episodes' figures are drawn from it)."""
+    paths = mcap_paths(args.record)
+    return paths or ([str(Path(args.report) / "giveway.mcap")] if args.report else [])
+
+
+def _episode_figures(mcap: Path, episodes: list, summary: dict, params, outdir: Path) -> None:
+    """The explaining figure of every giveway episode: DIR/episodes/<scenario>-<seed>.png."""
+    from giveway.record.report import episode_figures
+    from giveway.sim.runner import stamp_bases
+    from giveway.sim.warmup import WARMUP_LEAD
+    results = summary["policies"]["giveway"]["per_episode"]
+    titles = [f"{r['scenario']} episode {r['episode_seed']}: {'success' if r['success'] else 'FAILED'}"
+              for r in results]
+    outs = [outdir / "episodes" / f"{sc.name}-{sc.episode_seed}.png" for sc in episodes]
+    t0s = [b + WARMUP_LEAD for b in stamp_bases(len(episodes), params.bridge)]
+    drawn = episode_figures(mcap, outs, titles=titles, t0s=t0s)
+    _tell(f"explaining figures of {len(drawn)} episodes in {outdir / 'episodes'}")
 
 
 def _tell(line: str) -> None:

@@ -5,6 +5,7 @@ changed decider parameter is reported as differences."""
 
 import base64
 import json
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -16,6 +17,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
 from giveway.record.channels import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_name, stream_of_key
+from giveway.record.figure import DPI, SIZE
 from giveway.record.reader import read
 from giveway.schemas import KeySpace
 from giveway.sim import closed_loop, scenarios
@@ -40,7 +42,8 @@ def giveway(*args: str, cwd: Path, timeout: float = 300) -> subprocess.Completed
 def demo(tmp_path_factory) -> tuple[Path, Path, str]:
     """(the recording, the decisions as JSON lines, the demo's output) of one demo run."""
     tmp = tmp_path_factory.mktemp("demo")
-    done = giveway("demo", "--record", "demo.mcap", "--record", "decisions.jsonl", "--logs", "logs", cwd=tmp)
+    done = giveway("demo", "--record", "demo.mcap", "--record", "decisions.jsonl", "--logs", "logs",
+                   "--report", "report", cwd=tmp)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return tmp / "demo.mcap", tmp / "decisions.jsonl", done.stdout
 
@@ -103,6 +106,16 @@ def test_every_message_validates_with_its_channel_schema_and_the_counts_match_th
     assert {round(s, 6) for s in stamps} <= answered
     egos = {round(r.envelope.stamp, 6) for r in recorded if r.stream.path == "ego/state"}
     assert {round(s, 6) for s in stamps} <= egos
+
+
+def test_the_report_is_the_explaining_figure_as_a_png_of_the_expected_size(demo):
+    png = demo[0].parent / "report" / f"{SCENARIO}-{EPISODE_SEED}.png"
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR"
+    width, height = struct.unpack(">II", data[16:24])
+    assert (width, height) == (int(SIZE[0] * DPI), int(SIZE[1] * DPI))
+    assert len(data) > 50_000  # drawn, not blank
+    assert f"explaining figure: {png}" in demo[2]
 
 
 def protobuf_class(schema):
