@@ -108,12 +108,14 @@ class Player:
             self._latched[rec.key] = msg
         path = rec.stream.path
         self.result.published[path] = self.result.published.get(path, 0) + 1
-        if rec.stream.major == 1 and path == "ego/state":
-            return self.link._state_pub.put(msg)
-        if rec.stream.major == 1 and path == "ego/route":
-            return self.link._route_pub.put(msg)
-        if rec.stream.major == 1 and path == "perception/objects":
-            seq = self.link._objects_pub.put(msg)
+        if path == "ego/state":
+            self.link.publish_state(msg)
+            return 0
+        if path == "ego/route":
+            self.link.publish_route(msg)
+            return 0
+        if path == "perception/objects":
+            seq = self.link.publish_objects(msg)
             self.link.seq_map[seq] = rec.envelope.seq
             return seq
         return self._publisher(rec).put(msg, stamp=rec.envelope.stamp)

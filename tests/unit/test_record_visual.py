@@ -98,3 +98,15 @@ def test_trajectories_are_thinned_evenly_and_stop_lines_lie_across_their_lane():
     assert len(thinned) == 12 and thinned[0] == 0 and thinned[-1] == 79
     (x0, y0), (x1, y1) = stop_line_ends(10.0, 5.0, 0.0)  # lane heading east: the line runs north-south
     assert (x0, x1) == (10.0, 10.0) and abs(y1 - y0) == pytest.approx(4.0)
+
+
+def test_the_documented_layout_shows_the_channels_the_recorder_writes():
+    import re
+    from pathlib import Path
+
+    layout = (Path(__file__).parents[2] / "docs" / "foxglove-layout.json").read_text()
+    json.loads(layout)
+    topics = set(re.findall(r'"/giveway/ego/viz/([a-z_]+)', layout))
+    assert topics == {"map", "ego", "objects", "predictions", "decision", "log", "plot"}
+    fields = set(re.findall(r'/giveway/ego/viz/plot\.([a-z_]+)', layout))
+    assert fields and fields <= set(PLOT_SCHEMA["properties"])
