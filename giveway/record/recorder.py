@@ -78,6 +78,7 @@ class Recorder:
         self._queued_bytes = 0
         self._cond = threading.Condition()
         self._closing = False
+        self.closed = False
         self._dropped: dict[str, int] = {}
         self._probed: set[str] = set()
         self._failure: str | None = None  # the last error writing the file, if any
@@ -173,6 +174,7 @@ class Recorder:
 
     def close(self) -> Summary:
         """Stop listening, write what is queued, finish the file; what went in."""
+        self.closed = True
         for sub in self._subs:
             sub.undeclare()
         with self._cond:
