@@ -71,10 +71,11 @@ def test_bad_messages_are_kept_aside_and_counted_and_recording_goes_on(router, b
     bus.put(UNKNOWN, _ego(9))
     bus.put(PREDICTED, encode(versioned_samples()["PredictedObjects", 2], seq=4, source="prediction"))
     bus.put(STATE, _ego(1))
-    assert recorder.wait_received(6, timeout=30.0)
+    received = recorder.wait_received(6, timeout=30.0)
     summary = recorder.close()
-    assert summary.written == {STATE: 2, PREDICTED: 1}
-    assert summary.rejected == {STATE: 2, UNKNOWN: 1}
+    assert received, summary.lines()
+    assert summary.written == {STATE: 2, PREDICTED: 1}, summary.lines()
+    assert summary.rejected == {STATE: 2, UNKNOWN: 1}, summary.lines()
     assert summary.dropped == {}
     assert any("expected EgoState, got BehaviorState" in r for r in summary.reasons), summary.reasons
     back = read(tmp_path / "bus.mcap")
@@ -88,8 +89,9 @@ def test_a_full_queue_drops_and_counts_instead_of_blocking_the_bus(router, bus, 
     assert recorder.wait_ready(timeout=30.0)
     for k in range(3):
         bus.put(STATE, _ego(k))
-    assert recorder.wait_received(3, timeout=30.0)
+    received = recorder.wait_received(3, timeout=30.0)
     summary = recorder.close()
+    assert received, summary.lines()
     assert summary.dropped == {STATE: 3} and summary.written == {}
     assert "DROPPED giveway/ego/ego/state/@v1: 3 (queue full)" in "\n".join(summary.lines())
 
