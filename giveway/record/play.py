@@ -35,6 +35,7 @@ from giveway.sim.warmup import WARMUP_LEAD, WARMUP_RESTART_GAP
 
 WARMUP_SPAN = WARMUP_LEAD  # [s] pipeline time the player's warm-up may start before the first step
 WARMUP_WAIT = 0.2  # [s] wall time a warm-up frame waits for its answer
+WARMUP_PERIOD = 0.1  # [s] wall time per warm-up frame at least (10 Hz, the frames' pipeline-time step)
 
 LINK_STREAMS = ("ego/state", "ego/route", "perception/objects")  # what the bridge's link publishes
 OUTPUTS = ("decision/yield", "behavior/state")
@@ -136,23 +137,30 @@ class Player:
         """Ego standing at ``ego``'s pose with no objects, at 10 Hz of pipeline time from
         ``first`` on, until two answers whose decision is not fail-safe came back (the
         bridge's warm-up: samples put before Zenoh routed the services' subscriptions are
-        lost, a service without every input answers fail-safe); an error when that takes
-        the pipeline past ``until`` or ``startup_timeout`` of wall time."""
+        lost, a service without every input answers fail-safe), at most 10 Hz of wall time;
+        an error when that takes the pipeline past ``until`` or ``startup_timeout`` of wall
+        time."""
         link, deadline = self.link, time.monotonic() + self.bridge.startup_timeout
         k, answered = 0, 0
         while answered < 2:
             stamp = first + 0.1 * k
-            if stamp >= until or time.monotonic() > deadline:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the pipeline gave no usable answer within {self.bridge.startup_timeout} s")
+            if stamp >= until:
                 raise RuntimeError(
-                    f"the pipeline gave no usable answer in the warm-up (pipeline time {first:.1f}-{until:.1f} s, "
-                    f"at most {self.bridge.startup_timeout} s)"
+                    f"the pipeline answered only fail-safe in the whole warm-up "
+                    f"(pipeline time {first:.1f}-{until:.1f} s)"
                 )
+            sent = time.monotonic()
             link.publish_state(ego.model_copy(update={"stamp": stamp}))
             seq = link.publish_objects(ObjectList(stamp=stamp, objects=[]))
             answer = link.wait_answer(seq, WARMUP_WAIT)
             k += 1
             if answer is not None and link.decision_kinds.get(seq, "fail_safe") != "fail_safe":
                 answered += 1
+            # 10 Hz of wall time too, as the bridge's warm-up: a service still loading its map
+            # answers fail-safe at once, and must not make the frames run through their span
+            time.sleep(max(0.0, WARMUP_PERIOD - (time.monotonic() - sent)))
 
     def play_lockstep(self, messages: list[Recorded], since: float) -> None:
         """The warm-up, ending more than ``WARMUP_RESTART_GAP`` before ``since``, then every
@@ -168,7 +176,9 @@ class Player:
         latest = {r.key: r for r in messages[:cut] if r.stream.latched}
         for rec in latest.values():
             self.put(rec)
-        self.warm_up(ego, first=max(0.0, since - WARMUP_SPAN), until=since - WARMUP_RESTART_GAP)
+        span = max(WARMUP_SPAN, self.bridge.startup_timeout)  # at 10 Hz: as long as the start-up may take
+        until = since - WARMUP_RESTART_GAP
+        self.warm_up(ego, first=max(0.0, until - span), until=until)
         for rec in messages[cut:]:
             seq = self.put(rec)
             if rec.stream.path != "perception/objects" or seq is None:

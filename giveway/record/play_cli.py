@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="[s] compare from this source stamp (default: after the recorded warm-up's restart jump)")
     parser.add_argument("--t0", type=float, default=60.0,
                         help="[s] subtracted from stamps in printed times (default 60: a demo's simulation time)")
+    parser.add_argument("--startup-timeout", type=float, default=None,
+                        help="[s] wall time for the services' first usable answer (default: sim.yaml's "
+                        "bridge.startup_timeout, 60)")
     parser.add_argument("--vehicle", default=None, help="vehicle id (default: ego or $GIVEWAY_VEHICLE)")
     parser.add_argument("--connect", action="append", default=[], help="endpoint of a router or peer")
 
@@ -68,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     cfg = RuntimeConfig.from_sources(vehicle=args.vehicle, connect=args.connect)
     bridge = sim_params.load().bridge
+    if args.startup_timeout is not None:
+        bridge = bridge.model_copy(update={"startup_timeout": args.startup_timeout})
     player = Player(cfg, bridge)
     steps = {r.envelope.stamp for r in messages if r.stream.path == "perception/objects"}
     since = args.since if args.since is not None else settled_from(steps, RESTART_GAP)

@@ -78,9 +78,9 @@ def test_bad_messages_are_kept_aside_and_counted_and_recording_goes_on(router, b
     assert summary.rejected == {STATE: 2, UNKNOWN: 1}, summary.lines()
     assert summary.dropped == {}
     assert any("expected EgoState, got BehaviorState" in r for r in summary.reasons), summary.reasons
-    back = read(tmp_path / "bus.mcap")
-    assert [r.envelope.seq for r in back if r.key == STATE] == [10, 11]
-    assert isinstance(back[0].envelope.message, EgoState)
+    back = [r for r in read(tmp_path / "bus.mcap") if r.key == STATE]  # (keys have no order among them)
+    assert [r.envelope.seq for r in back] == [10, 11]
+    assert all(isinstance(r.envelope.message, EgoState) for r in back)
 
 
 def test_a_full_queue_drops_and_counts_instead_of_blocking_the_bus(router, bus, recorders, tmp_path: Path):

@@ -165,7 +165,9 @@ def _play(mcap: Path, tmp: Path, decider_sets: tuple[str, ...] = ()) -> tuple[su
     with Stack(tmp / "logs", settings=settings) as stack:
         endpoint = stack.start(sc.net)
         done = giveway("play", str(mcap), "--streams", "perception/objects,ego/state,ego/route", "--lockstep",
-                       "--compare", "--json", str(report), "--connect", endpoint, cwd=tmp)
+                       "--compare", "--json", str(report), "--connect", endpoint,
+                       # five processes start on a machine that may be loaded: as long as they take
+                       "--startup-timeout", "240", cwd=tmp, timeout=600)
         dead = stack.dead()
     assert not dead, dead
     assert report.is_file(), done.stdout[-3000:] + done.stderr[-3000:]
