@@ -156,7 +156,8 @@ class Player:
             seq = link.publish_objects(ObjectList(stamp=stamp, objects=[]))
             answer = link.wait_answer(seq, WARMUP_WAIT)
             k += 1
-            if answer is not None and link.decision_kinds.get(seq, "fail_safe") != "fail_safe":
+            # the decision reaches the player on its own path, maybe after the FSM's answer
+            if answer is not None and link.decision_kind(seq, WARMUP_WAIT) not in (None, "fail_safe"):
                 answered += 1
             # 10 Hz of wall time too, as the bridge's warm-up: a service still loading its map
             # answers fail-safe at once, and must not make the frames run through their span
