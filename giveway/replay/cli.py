@@ -5,6 +5,7 @@
 """
 
 import argparse
+import contextlib
 import json
 from pathlib import Path
 
@@ -33,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workdir", type=Path, default=Path("giveway-replay"), help="service logs")
     p.add_argument("--params", type=Path, help="a replay.yaml of yours, merged over the package's")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--record", type=Path, metavar="FILE.mcap",
+                   help="every stream of the giveway policy's runs as on the wire (giveway record / play)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f"giveway replay: unknown policy {', '.join(unknown)} (known: {', '.join(POLICIES)})")
     if args.ego_mode == "log" and policies != ["giveway"]:
         raise SystemExit("giveway replay: --ego-mode log replays the human; only --policy giveway decides on it")
+    if args.record is not None and args.record.suffix != ".mcap":
+        raise SystemExit(f"giveway replay: --record {args.record}: give a .mcap file (every stream)")
     params = replay_params.load(args.params, args.set)
     origin = _origin(args.origin)
     try:
@@ -130,8 +135,12 @@ def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> lis
     from giveway.sim.pipeline import PipelineLink
     from giveway.sim.stack import Stack
 
-    with Stack(args.workdir / "logs") as stack:
+    with Stack(args.workdir / "logs") as stack, contextlib.ExitStack() as recording_to:
         stack.start(None)
+        if args.record is not None:
+            from giveway.sim.record import recorded
+
+            recording_to.enter_context(recorded(str(args.record), RuntimeConfig(connect=[stack.endpoint]), print))
         stack.serve_map(args.map, "--origin", f"{origin[0]},{origin[1]}")
         link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]))
         try:
