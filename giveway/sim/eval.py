@@ -1,6 +1,7 @@
 """``giveway eval``: every policy on the same episodes of a suite or your network, judged."""
 
 import argparse
+import contextlib
 import json
 import sys
 import tempfile
@@ -13,7 +14,7 @@ from giveway.runtime.params import ParamsError
 from giveway.sim import params as sim_params
 from giveway.sim import scenarios
 from giveway.sim.episode import POLICIES
-from giveway.sim.record import decision_line
+from giveway.sim.record import decision_line, jsonl_paths, mcap_paths, recorded
 from giveway.sim.runner import report, run_policy, summarize
 
 
@@ -65,6 +66,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="episodes run side by side, each worker with a pipeline of its own; the JSON is "
         "the serial run's (default 1: one pipeline, episodes one after the other)",
     )
+    parser.add_argument(
+        "--record",
+        metavar="FILE",
+        action="append",
+        default=[],
+        help="FILE.jsonl: as --decisions; FILE.mcap: every stream of the giveway policy's episodes "
+        "as it was on the wire (giveway record, giveway play); repeatable",
+    )
     add_params_arguments(parser, str(sim_params.DEFAULT_PARAMS))
 
 
@@ -104,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json_out).write_text(json.dumps(summary, indent=2))
         if args.report:
             report(summary, Path(args.report))
+            if "giveway" in policies:
+                _episode_figures(Path(_mcaps(args)[0]), episodes, summary, params, Path(args.report))
     for name, p in summary["policies"].items():
         print(
             f"{name:12s} episodes={p['episodes']} success={p['success_ratio']:.3f} collisions={p['collisions']} "
@@ -176,7 +187,8 @@ def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings
                     noise=args.noise,
                     done=done,
                     settings=settings,
-                    decisions_path=args.decisions,
+                    decisions_path=args.decisions or next(iter(jsonl_paths(args.record)), None),
+                    mcap=_mcaps(args) if policy == "giveway" else [],
                     jobs=args.jobs,
                 )
             except RuntimeError as exc:
@@ -227,8 +239,11 @@ class DecisionLog:
             self._file.close()
 
 
-def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1):
+def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1,
+             mcap=()):
     if jobs > 1:
+        if mcap:
+            raise RuntimeError("--record FILE.mcap records the one pipeline of --jobs 1")
         from giveway.sim.workers import run_parallel
 
         return run_parallel(
@@ -241,8 +256,10 @@ def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings
     from giveway.sim.stack import Stack
 
     log = DecisionLog(Path(decisions_path)) if decisions_path else None
-    with Stack(workdir / "logs", settings=settings) as stack:
+    with Stack(workdir / "logs", settings=settings) as stack, contextlib.ExitStack() as recording:
         stack.start(episodes[0].net)
+        for path in mcap:
+            recording.enter_context(recorded(path, RuntimeConfig(connect=[stack.endpoint]), _tell))
         link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]), on_decision=log)
         try:
             return run_policy(
@@ -260,3 +277,28 @@ def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings
             link.close()
             if log is not None:
                 log.close()
+
+
+def _mcaps(args: argparse.Namespace) -> list[str]:
+    """The .mcap files the giveway policy's episodes go into: --record's, or with --report
+    and none, DIR/giveway.mcap (the episodes' figures are drawn from it)."""
+    paths = mcap_paths(args.record)
+    return paths or ([str(Path(args.report) / "giveway.mcap")] if args.report else [])
+
+
+def _episode_figures(mcap: Path, episodes: list, summary: dict, params, outdir: Path) -> None:
+    """The explaining figure of every giveway episode: DIR/episodes/<scenario>-<seed>.png."""
+    from giveway.record.report import episode_figures
+    from giveway.sim.runner import stamp_bases
+    from giveway.sim.warmup import WARMUP_LEAD
+    results = summary["policies"]["giveway"]["per_episode"]
+    titles = [f"{r['scenario']} episode {r['episode_seed']}: {'success' if r['success'] else 'FAILED'}"
+              for r in results]
+    outs = [outdir / "episodes" / f"{sc.name}-{sc.episode_seed}.png" for sc in episodes]
+    t0s = [b + WARMUP_LEAD for b in stamp_bases(len(episodes), params.bridge)]
+    drawn = episode_figures(mcap, outs, titles=titles, t0s=t0s)
+    _tell(f"explaining figures of {len(drawn)} episodes in {outdir / 'episodes'}")
+
+
+def _tell(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
