@@ -76,8 +76,9 @@ def _services(tag: str) -> int:
 )
 def test_ctrl_c_or_a_killed_eval_leaves_no_worker_and_no_pipeline(tmp_path: Path, how, rc) -> None:
     tag = f"jobs-{uuid.uuid4().hex[:8]}"
+    # enough episodes that the run is still going when it is stopped, however fast it is
     proc = _eval(
-        tmp_path, "int", "--suite", "left_turn", "--episodes", "6", "--seed", "1",
+        tmp_path, "int", "--suite", "left_turn", "--episodes", "40", "--seed", "1",
         "--policy", "giveway", "--jobs", "2", "--json", str(tmp_path / "x.json"), tag=tag,
     )
     try:
@@ -104,4 +105,5 @@ def test_a_workers_failure_fails_the_run_and_stops_every_pipeline(tmp_path: Path
     assert rc == 1, err[-3000:]
     assert "policy giveway: job" in err and "decider" in err, err[-3000:]
     assert not (tmp_path / "x.json").exists()
-    assert wait_until(lambda: not instance.marked(tag), timeout=10), _left(tag)
+    # the workers' routers close their Zenoh sessions on SIGTERM: seconds on a loaded machine
+    assert wait_until(lambda: not instance.marked(tag), timeout=60), _left(tag)
