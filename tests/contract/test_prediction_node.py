@@ -102,8 +102,9 @@ def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
     stops_pub.put(stop_lines_at(lanes, ["A"]))
 
     def lane_modes() -> bool:
+        # the lanes may be in before their stop lines: until both are, no map is named
         reply = h.reply_to(20.0 + len(h.replies))
-        return any(m.kind != "constant_velocity" for m in reply.objects[0].modes)
+        return reply.map is not None and any(m.kind != "constant_velocity" for m in reply.objects[0].modes)
 
     assert wait_until(lane_modes, timeout=20.0, interval=0.2)
     reply = h.replies[-1]
