@@ -21,6 +21,8 @@ from typing import Literal
 
 import numpy as np
 
+from giveway.geometry import arc_lengths
+
 CollisionKind = Literal["stopped_ego", "stopped_track", "active_rear", "active_front", "active_lateral"]
 AT_FAULT: dict[CollisionKind, bool] = {
     "stopped_ego": False,
@@ -103,8 +105,7 @@ def post_encroachment_time(first: tuple[float, float], second: tuple[float, floa
 def path_crossing(a: np.ndarray, b: np.ndarray) -> tuple[float, float] | None:
     """Where two polylines ((n, 2) [m]) first cross: the arc length along each (s_a, s_b);
     None if they do not."""
-    sa = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(a, axis=0).T))])
-    sb = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(b, axis=0).T))])
+    sa, sb = arc_lengths(a), arc_lengths(b)
     best = None
     for i in range(len(a) - 1):
         p, r = a[i], a[i + 1] - a[i]

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from giveway.geometry import arc_lengths, point_at, project
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -49,12 +51,9 @@ class Centreline:
         pts = np.asarray(points, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
             raise ValueError(f"a centreline needs (n >= 2, 2) points, got shape {pts.shape}")
-        seg = np.diff(pts, axis=0)
-        keep = np.concatenate([[True], np.hypot(*seg.T) > 0.0])  # repeated points add nothing
+        keep = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 0.0])  # repeats add nothing
         self.points = pts[keep]
-        seg = np.diff(self.points, axis=0)
-        self.s = np.concatenate([[0.0], np.cumsum(np.hypot(*seg.T))])
-        self.yaw = np.arctan2(seg[:, 1], seg[:, 0])
+        self.s = arc_lengths(self.points)
 
     @property
     def length(self) -> float:
@@ -62,20 +61,11 @@ class Centreline:
 
     def pose_at(self, s: float) -> tuple[float, float, float]:
         """(x, y, yaw) at ``s`` [m], clamped to the line's ends."""
-        s = min(max(s, 0.0), self.length)
-        k = min(int(np.searchsorted(self.s, s, side="right")) - 1, len(self.yaw) - 1)
-        w = (s - self.s[k]) / (self.s[k + 1] - self.s[k])
-        x, y = self.points[k] + w * (self.points[k + 1] - self.points[k])
-        return float(x), float(y), float(self.yaw[k])
+        x, y, yaw = point_at(self.points, s)[0]
+        return float(x), float(y), float(yaw)
 
     def project(self, x: float, y: float) -> tuple[float, float]:
         """The distance along the line of the point nearest (x, y), and how far (x, y) is
         from it [m]."""
-        p = np.array([x, y])
-        a, b = self.points[:-1], self.points[1:]
-        ab = b - a
-        u = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
-        near = a + u[:, None] * ab
-        d = np.hypot(*(near - p).T)
-        k = int(np.argmin(d))
-        return float(self.s[k] + u[k] * (self.s[k + 1] - self.s[k])), float(d[k])
+        foot = project(np.array([[x, y]]), self.points)
+        return float(foot.arc_length[0]), float(foot.distance[0])

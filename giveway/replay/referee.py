@@ -7,6 +7,7 @@ Pure: numpy and stdlib.
 
 import numpy as np
 
+from giveway.geometry import arc_lengths
 from giveway.replay.case import EgoCase
 from giveway.replay.contact import AT_FAULT, Box, classify, occupancy, overlap, path_crossing, post_encroachment_time
 from giveway.replay.judging import progress, stop_checks
@@ -44,7 +45,7 @@ def near_misses(ego: Track, others: dict[int, Track], priority: set[int], params
     """Post-encroachment times below ``pet_threshold`` with vehicles that had priority."""
     out = []
     mine = np.stack([ego.x, ego.y], axis=1)
-    s_mine = _arc(mine)
+    s_mine = arc_lengths(mine)
     for tid in sorted(priority):
         other = others[tid]
         theirs = np.stack([other.x, other.y], axis=1)
@@ -52,7 +53,7 @@ def near_misses(ego: Track, others: dict[int, Track], priority: set[int], params
         if hit is None:
             continue
         a = occupancy(ego.t, s_mine, at=hit[0], half=(ego.length + other.width) / 2.0)
-        b = occupancy(other.t, _arc(theirs), at=hit[1], half=(other.length + ego.width) / 2.0)
+        b = occupancy(other.t, arc_lengths(theirs), at=hit[1], half=(other.length + ego.width) / 2.0)
         if a is None or b is None:
             continue
         pet = post_encroachment_time(a, b)
@@ -60,9 +61,6 @@ def near_misses(ego: Track, others: dict[int, Track], priority: set[int], params
             out.append({"track": tid, "pet": round(pet, 2)})
     return out
 
-
-def _arc(xy: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
 
 
 def priority_tracks(recording: Recording, case: EgoCase, lanes: MapLanes, params: ReplayParams) -> set[int]:

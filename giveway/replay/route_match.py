@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from giveway.geometry import project, wrap_angle
 from giveway.schemas.v1 import Lane, MapLanes
 
 SWITCH_COST = 0.5  # [m] added per change of lane: between equally near lanes, the one kept
@@ -27,26 +28,12 @@ class RouteMatch:
     mean_distance: float  # [m] of the matched states from their lane
 
 
-def _segments(lane: Lane) -> tuple[np.ndarray, np.ndarray]:
-    pts = np.array([(x, y) for x, y, _ in lane.waypoints], dtype=float)
-    return pts[:-1], pts[1:]
-
-
 def lane_distances(lane: Lane, xy: np.ndarray, yaw: np.ndarray, max_heading: float) -> np.ndarray:
     """[m] (n,) of each state from the lane's polyline, inf where the lane's local heading is
     more than ``max_heading`` [rad] from the state's."""
-    a, b = _segments(lane)
-    ab = b - a
-    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
-    rel = xy[:, None, :] - a[None, :, :]
-    u = np.clip(np.einsum("nij,ij->ni", rel, ab) / length2, 0.0, 1.0)
-    near = a[None] + u[..., None] * ab[None]
-    d = np.hypot(*(near - xy[:, None, :]).transpose(2, 0, 1))
-    k = np.argmin(d, axis=1)
-    seg_yaw = np.arctan2(ab[:, 1], ab[:, 0])[k]
-    off = np.abs(np.remainder(seg_yaw - yaw + math.pi, math.tau) - math.pi)
-    dist = d[np.arange(len(xy)), k]
-    return np.where(off <= max_heading, dist, np.inf)
+    foot = project(xy, np.array([(x, y) for x, y, _ in lane.waypoints], dtype=float))
+    off = np.abs(wrap_angle(foot.heading - yaw))
+    return np.where(off <= max_heading, foot.distance, np.inf)
 
 
 def _reach(lanes: dict[str, Lane], start: str, max_hops: int) -> dict[str, list[str]]:

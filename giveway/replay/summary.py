@@ -13,6 +13,7 @@ import statistics
 
 import numpy as np
 
+from giveway.geometry import arc_lengths
 from giveway.replay.contact import occupancy, path_crossing
 
 APPROACH = 10.0  # [m] before the line
@@ -33,8 +34,7 @@ def _windows(case, recording, priority: set[int]) -> list[tuple[float, float]]:
         hit = path_crossing(ego, theirs)
         if hit is None:
             continue
-        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(theirs, axis=0).T))])
-        occ = occupancy(tr.t, s, at=hit[1], half=(tr.length + case.track.width) / 2.0)
+        occ = occupancy(tr.t, arc_lengths(theirs), at=hit[1], half=(tr.length + case.track.width) / 2.0)
         if occ is not None:
             out.append((occ[0] - SOON, occ[1]))
     return out
