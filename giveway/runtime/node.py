@@ -9,7 +9,6 @@ kill the node: the failure is counted and reported on Diagnostics.
 import gc
 import itertools
 import secrets
-import signal
 import threading
 import time
 import traceback
@@ -25,6 +24,7 @@ from giveway.runtime.diagnostics import DiagnosticsBook
 from giveway.runtime.log import Logger
 from giveway.runtime.ordering import SeqOrder
 from giveway.runtime.publisher import Publisher, counter_name, initial_seq
+from giveway.runtime.shutdown import install as stop_on_signals
 from giveway.runtime.tls import EXPLAIN_AFTER_S, explain, tls_files
 from giveway.schemas import STREAMS, Envelope, KeySpace, SchemaError, decode_envelope, encode, stream_version
 from giveway.schemas.registry import QUERIES, Stream
@@ -440,8 +440,7 @@ class Node:
     def run(self) -> None:
         """Block until SIGINT/SIGTERM (or ``stop()``), then close cleanly."""
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(sig, lambda *_: self._stop.set())
+            stop_on_signals(self._stop, on_force=lambda code: self.log.warning("close_timed_out", exit=code))
         self.log.info("running", vehicle=self.runtime.vehicle, zid=str(self.session.info.zid()))
         with self.lock:
             self.settle()

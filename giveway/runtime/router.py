@@ -7,13 +7,13 @@ routers run it from the project's image; where a registry is reachable the offic
 """
 
 import argparse
-import signal
 import threading
 
 import zenoh
 
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.runtime.log import Logger
+from giveway.runtime.shutdown import install as stop_on_signals
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,8 +29,7 @@ def run(args: argparse.Namespace) -> int:
     log = Logger("router")
     session = zenoh.open(zenoh_config(cfg))
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop_on_signals(stop, on_force=lambda code: log.warning("router_close_timed_out", exit=code))
     log.info(
         "router_up",
         zid=str(session.info.zid()),

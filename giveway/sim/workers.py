@@ -20,6 +20,7 @@ import multiprocessing as mp
 import os
 import queue
 import signal
+import time
 import traceback
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -119,19 +120,26 @@ def _collect(procs: list, answers: Any, n: int, done: Callable[[Result], None]) 
 
 def _stop(procs: list, *, at_once: bool) -> None:
     """Every worker ended: asked with SIGTERM (at once, or after ``STOP_GRACE`` for those
-    finishing on their own), killed after another ``STOP_GRACE``; one that never started is skipped."""
+    finishing on their own), killed when they have not all ended another ``STOP_GRACE``
+    later; one that never started is skipped."""
     procs = [proc for proc in procs if proc.pid is not None]
     if not at_once:
-        for proc in procs:
-            proc.join(STOP_GRACE)
+        _join_all(procs, STOP_GRACE)
     for proc in procs:
         if proc.is_alive():
             proc.terminate()
+    _join_all(procs, STOP_GRACE)
     for proc in procs:
-        proc.join(STOP_GRACE)
         if proc.is_alive():
             proc.kill()
             proc.join()
+
+
+def _join_all(procs: list, limit: float) -> None:
+    """Wait until every one of ``procs`` has ended or ``limit`` [s] have passed, all together."""
+    deadline = time.monotonic() + limit
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
 
 
 def _merge_decisions(folder: Path, n: int, episodes: list[Scenario], out: Path) -> None:

@@ -29,7 +29,12 @@ def _eval(tmp_path: Path, name: str, *args: str, tag: str = "") -> subprocess.Po
 
 
 def _finish(proc: subprocess.Popen, timeout: float = 300) -> tuple[int, str]:
-    _, err = proc.communicate(timeout=timeout)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        raise AssertionError(f"eval did not end in {timeout} s; its stderr:\n{err[-4000:]}") from None
     return proc.returncode, err
 
 
