@@ -25,7 +25,14 @@ def _eval(tmp_path: Path, name: str, *args: str, tag: str = "") -> subprocess.Po
         [sys.executable, "-m", "giveway.cli", "eval", *args, "--workdir", str(tmp_path / f"w-{name}")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO, env=env,
         start_new_session=True,  # its own process group, as a shell gives a command
+        preexec_fn=_ctrl_c_as_in_a_terminal,
     )
+
+
+def _ctrl_c_as_in_a_terminal() -> None:
+    """SIGINT as a terminal's foreground command has it: where the tests run in a background
+    job (CI), SIGINT is ignored and a child inherits that, so Ctrl-C would reach nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _finish(proc: subprocess.Popen, timeout: float = 300) -> tuple[int, str]:
