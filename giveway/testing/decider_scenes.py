@@ -362,6 +362,30 @@ def left_turn(oncoming_y: float = 35.0, oncoming_speed: float = 12.0) -> Scene:
     return sc
 
 
+def all_way_stop(ego_y: float = -8.5, ego_speed: float = 0.0) -> Scene:
+    """A 4-way stop: every arm's lane ends at an all_way_stop line (``aws_k``); ego comes
+    from the south and goes straight on; no agents (``at_line`` places them)."""
+    lanes = four_way()
+    lines = [stop_line(f"aws_{k}", lanes[f"in_{k}"], kind="all_way_stop") for k in range(ARMS)]
+    return Scene(lanes, lines, ["in_0", "j_0_s", "out_2"], ego_at([lanes["in_0"]], (1.75, ego_y), ego_speed))
+
+
+def at_line(
+    sc: Scene, track_id: int, arm: int, *, back: float = 2.5, speed: float = 0.0, turn: str = "s"
+) -> PredictedObject:
+    """An agent on arm ``arm`` (1 east, 2 north, 3 west) taking ``turn`` (s straight, l left,
+    r right), its centre ``back`` [m] before its line (negative: past it), at ``speed``."""
+    target = {"s": 2, "l": 3, "r": 1}[turn]
+    c, s = math.cos(arm * math.pi / 2.0), math.sin(arm * math.pi / 2.0)
+    x, y = 1.75, -HALF - back  # on the south arm, then turned to arm ``arm``
+    return agent_on(
+        track_id,
+        sc.path(f"in_{arm}", f"j_{arm}_{turn}", f"out_{(arm + target) % ARMS}"),
+        (x * c - y * s, x * s + y * c),
+        speed,
+    )
+
+
 def highway_merge(main_x: float = -70.0) -> Scene:
     """Figure 1c: ego merges from an on-ramp into the right lane of a highway."""
     lanes = {

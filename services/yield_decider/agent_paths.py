@@ -10,6 +10,7 @@ import numpy as np
 from giveway.schemas.v1 import EgoState, StopLines
 from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.area import Area
+from giveway.services.yield_decider.arrival import AgentTurn
 from giveway.services.yield_decider.map_index import MapIndex
 from giveway.services.yield_decider.params import DeciderParams
 from giveway.services.yield_decider.reprediction import repredicted
@@ -51,12 +52,15 @@ def agent_paths(
     index: MapIndex,
     stop_lines: StopLines,
     params: DeciderParams,
+    turns: Sequence[AgentTurn | None] | None = None,
 ) -> list[Path]:
     """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along
     the mode's lanes. A mode's points are an (n, 5) array: its trajectory as received (a
-    leading slice of it where ``bounded`` cuts it), or the re-predicted one."""
+    leading slice of it where ``bounded`` cuts it), or the re-predicted one. ``turns``: each
+    agent's turn at an all-way stop (giveway.services.yield_decider.arrival)."""
     slow = _to_repredict(
-        area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params
+        area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params,
+        turns=turns,
     )
     again = repredicted(objects, slow, index, params)
     received = [
@@ -92,9 +96,12 @@ def _to_repredict(
     index: MapIndex,
     stop_lines: StopLines,
     params: DeciderParams,
+    turns: Sequence[AgentTurn | None] | None = None,
 ) -> list[bool]:
     """Which agents not in ``skip`` are re-predicted: the slow ones, less those that stand
-    for a reason (waiting at their own line and not queued, or blocked by ego)."""
+    for a reason (waiting at their own line and not queued, or blocked by ego). At an
+    all-way stop the order decides who waits at its line: one whose turn is before ego's
+    does not, one that stopped after ego does."""
     kinds = set(params.yield_kinds)
     give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
     slow = [not skip[i] and abs(obj.object.v) < params.slow_agent_threshold for i, obj in enumerate(objects)]
@@ -103,11 +110,20 @@ def _to_repredict(
     waiting = [
         slow[i] and waiting_at_own_line(obj, give_way_lanes, over_ego, params) for i, obj in enumerate(objects)
     ]
+    if turns is not None:
+        waiting = [_waits(w, t) for w, t in zip(waiting, turns, strict=True)]
     queued = queued_at_own_line(objects=objects, slow=slow, waiting=waiting, index=index, params=params)
     slow = [s and (not w or q) for s, w, q in zip(slow, waiting, queued, strict=True)]
     for i in blocked_by_ego(objects=objects, slow=slow, ego=ego, index=index, params=params):
         slow[i] = False
     return slow
+
+
+def _waits(waiting: bool, turn: AgentTurn | None) -> bool:
+    """Whether a slow agent waits at its line, its all-way-stop turn ``turn`` considered."""
+    if turn is None or turn.turn not in ("first", "after"):
+        return waiting
+    return turn.turn == "after"
 
 
 def bounded(trajectories: Sequence[np.ndarray], ego: EgoState, params: DeciderParams) -> list[int]:

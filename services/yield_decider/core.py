@@ -11,11 +11,11 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-from giveway.schemas.v1 import AgentVerdict, EgoState, FailSafe, Leader, NoYieldArea, YieldDecision
+from giveway.schemas.v1 import AgentVerdict, EgoState, FailSafe, Leader, NoYieldArea, StopLines, Yield, YieldDecision
 from giveway.schemas.v2 import PredictedObject, PredictedObjects
-from giveway.services.yield_decider import vectorised
+from giveway.services.yield_decider import arrival, vectorised
 from giveway.services.yield_decider.agent_paths import Path, agent_paths
-from giveway.services.yield_decider.area import find_area
+from giveway.services.yield_decider.area import Area, find_area
 from giveway.services.yield_decider.evaluator import (
     OUT_OF_RANGE,
     FollowerFn,
@@ -90,14 +90,43 @@ def decide_with(
     view = ego_view(
         frame, s_ego=s_ego, ego=ego, s_end=area.s_end, lanes=lanes, state=state, now=now, params=params
     )
+    turns, state = _all_way_stop(area=area, ego=ego, objects=objects, stop_lines=stop_lines, state=state, params=params, now=now)
     skip = [r.follower or not k for r, k in zip(f1, near, strict=True)]
+    if turns is not None:
+        waits = state.arrivals.ego is not None  # ego stopped first: those still coming wait their turn
+        skip = [s or (waits and t is not None and t.turn == "approaching") for s, t in zip(skip, turns, strict=True)]
     paths = agent_paths(
-        area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params
+        area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params,
+        turns=turns,
     )
     results = paths_fn(frame, view, area, paths, params)
     agents = _verdicts(objects=objects, f1=f1, paths=paths, results=results, params=params)
+    if turns is not None:
+        agents = arrival.insist(agents, turns)
     variant, state = choose(area=area, agents=agents, objects=objects, ego=ego, state=state, params=params, now=now)
+    if turns is not None and isinstance(variant, Yield) and not variant.held:
+        variant = variant.model_copy(update={"reason": (variant.reason + arrival.note(turns, variant.yield_to))[:500]})
     return _wrap(preds, variant, leader), state
+
+
+def _all_way_stop(
+    *,
+    area: Area,
+    ego: EgoState,
+    objects: Sequence[PredictedObject],
+    stop_lines: StopLines,
+    state: DeciderState,
+    params: DeciderParams,
+    now: float,
+) -> tuple[list[arrival.AgentTurn | None] | None, DeciderState]:
+    """Each agent's turn where ego's line is an all-way stop (None elsewhere), and the
+    state with this cycle's arrivals."""
+    if area.stop_line.kind != arrival.KIND:
+        return None, state
+    book = arrival.ego_arrival(state.arrivals, distance=area.distance, ego=ego, params=params, now=now)
+    lines = arrival.junction_lines(area.stop_line, stop_lines, params)
+    turns, book = arrival.turns(book, ego_line=area.stop_line, lines=lines, objects=objects, params=params, now=now)
+    return turns, replace(state, arrivals=book)
 
 
 def _fail_safe(

@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 from giveway.schemas.v1 import EgoRoute, EgoState, MapLanes, StopLines
 from giveway.schemas.v2 import PredictedObjects
+from giveway.services.yield_decider.arrival import Arrivals
 from giveway.services.yield_decider.memo import DeciderMemo
 from giveway.services.yield_decider.params import DeciderParams
 
@@ -31,6 +32,7 @@ class DeciderState:
     last_collision: float | None = None  # pipeline time of the last cycle with a collision
     yield_to: tuple[int, ...] = ()
     committed: bool = False
+    arrivals: Arrivals = Arrivals()  # who stopped when at an all-way stop
     memo: DeciderMemo = field(default_factory=DeciderMemo, compare=False, repr=False)
 
 

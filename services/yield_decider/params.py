@@ -276,6 +276,59 @@ class DeciderParams(YamlParams):
             " not committed (it can wait there)"
         ),
     )
+    # -- all-way stops (arrival order) ----------------------------------------------
+    all_way_stop_radius: float = Field(
+        gt=0.0,
+        le=200.0,
+        description=(
+            "[m] all_way_stop lines this close to ego's all_way_stop line belong to the same"
+            " junction: the vehicles at them go in the order they stopped"
+        ),
+    )
+    arrival_distance: float = Field(
+        ge=0.0,
+        le=20.0,
+        description="[m] a vehicle whose front stands this close before its line has arrived at it",
+    )
+    standing_past_line: float = Field(
+        ge=0.0,
+        le=10.0,
+        description=(
+            "[m] at a stop or all_way_stop line, a standing vehicle whose front is up to this far"
+            " past the line is still at the line (humans stop past it): it has arrived, and a"
+            " standing ego there decides as before the line"
+        ),
+    )
+    arrival_speed: float = Field(
+        gt=0.0,
+        le=5.0,
+        description="[m/s] below this a vehicle at its line has stopped (arrived)",
+    )
+    arrival_tie: float = Field(
+        ge=0.0,
+        le=10.0,
+        description=(
+            "[s] vehicles that stopped within this of ego are a tie: one on ego's right goes"
+            " first, the others after ego"
+        ),
+    )
+    turn_wait_limit: float = Field(
+        gt=0.0,
+        le=120.0,
+        description=(
+            "[s] a vehicle whose turn at an all_way_stop came before ego's but that still stands"
+            " this long after ego stopped is taken to wait at its line: ego goes"
+        ),
+    )
+    stop_expected_deceleration: float = Field(
+        gt=0.0,
+        le=20.0,
+        description=(
+            "[m/s²] a vehicle coming to its all_way_stop line that can stop there braking at most"
+            " this is expected to stop (not checked once ego has stopped first); a faster one is"
+            " a violator, yielded to"
+        ),
+    )
     emergency_deceleration: float = vehicle_field(
         "emergency_decel",
         gt=0.0,

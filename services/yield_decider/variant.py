@@ -38,8 +38,9 @@ def choose(
     pj = params.pass_judge_distance(ego.speed)
     committed = _committed(area=area, ego=ego, state=state, params=params, pass_judge=pj)
     # A committed ego that came to a stop before the line (an emergency stop, a leader) can
-    # wait there again: until it moves it decides as if not committed (the latch stays).
-    standing = area.distance > 0.0 and ego.speed < params.committed_min_speed
+    # wait there again: until it moves it decides as if not committed (the latch stays). At a
+    # stop sign, standing a little past the line is standing at it.
+    standing = area.distance > _before(line, params) and ego.speed < params.committed_min_speed
     if committed and not standing:
         return _past_pass_judge(
             common=common,
@@ -63,6 +64,15 @@ def choose(
         params=params,
         now=now,
     )
+
+
+STOP_SIGN_KINDS = ("stop", "all_way_stop")
+
+
+def _before(line: StopLine, params: DeciderParams) -> float:
+    """[m] the distance to ``line`` down to which ego's front is still before it: 0, or
+    ``-standing_past_line`` at a stop sign (the line is where a vehicle stops, give or take)."""
+    return -params.standing_past_line if line.kind in STOP_SIGN_KINDS else 0.0
 
 
 def _committed(

@@ -40,6 +40,13 @@ pass_judge_enabled: true
 pass_judge_delay: 0.5              # [s]
 emergency_ttc: 1.0                 # [s]
 committed_min_speed: 0.5           # [m/s]
+all_way_stop_radius: 30.0          # [m]
+arrival_distance: 3.0              # [m]
+standing_past_line: 2.0            # [m]
+arrival_speed: 1.0                 # [m/s]
+arrival_tie: 1.0                   # [s]
+turn_wait_limit: 8.0               # [s]
+stop_expected_deceleration: 3.0    # [m/s²]
 right_of_way_check: true
 max_ego_age: 0.5                   # [s]
 ego_sync_timeout: 0.1              # [s]
