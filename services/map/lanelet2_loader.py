@@ -129,7 +129,7 @@ def _lanes(lanes_ll: dict, *, graph, rules, params: MapParams, warnings: list[st
             right=_lane_id(right) if right is not None and _lane_id(right) in lanes_ll else None,
             speed_limit=_speed_limit(ll, rules, params),
             width=_width(ll, center, params),
-            is_junction=_in_junction(ll),
+            is_junction=_in_junction(ll, graph),
         )
     return lanes, centerlines
 
@@ -209,9 +209,12 @@ def _width(ll, center: np.ndarray, params: MapParams) -> float:
     return min(width, 20.0) if width > 0.1 else params.default_lane_width
 
 
-def _in_junction(ll) -> bool:
-    # Lanelet2 has no junction tag; Autoware marks intersection lanelets with turn_direction.
-    return "turn_direction" in ll.attributes
+def _in_junction(ll, graph) -> bool:
+    """Whether the lanelet lies inside a junction: Lanelet2 has no junction tag, Autoware marks
+    intersection lanelets with ``turn_direction``, and maps as public datasets ship them carry
+    neither; so also every lanelet whose area overlaps another's that is none of its
+    predecessors, successors or neighbours (lanelet2's routing graph: ``conflicting``)."""
+    return "turn_direction" in ll.attributes or len(graph.conflicting(ll)) > 0
 
 
 def _map_id(path: Path) -> str:
