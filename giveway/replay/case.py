@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from giveway.replay import all_way
+from giveway.replay.all_way import Approach
 from giveway.replay.longitudinal import Centreline
 from giveway.replay.params import ReplayParams
 from giveway.replay.route_match import match_route
@@ -40,6 +42,8 @@ class EgoCase:
     lines: list[Line]  # give-way lines on the route, in order
     priority: frozenset[str]  # lanes with priority over ego at those lines
     lane_ends: tuple[float, ...]  # [m] along the path where each lane of the route ends
+    all_way: tuple[Approach, ...] = ()  # ego's all-way-stop lines on the route
+    all_way_others: tuple[Approach, ...] = ()  # the other all-way-stop lines of those junctions
 
     def lane_at(self, s: float) -> str:
         """The route's lane at ``s`` [m] along the path."""
@@ -66,6 +70,7 @@ def prepare(recording: Recording, ego_id: int, lanes: MapLanes, stops: StopLines
     near = [k for k, (_, d) in enumerate(on) if d <= params.match_distance]
     first, last = near[0], near[-1]
     lines, priority = _give_way(stops, match.lanes, line)
+    own = [s for s in stops.stop_lines if s.kind == all_way.KIND and s.lane in match.lanes]
     # through = the human's last state on the route, or 1 m before the route's end
     end = min(on[last][0], line.length - 1.0)
     s = np.array([p for p, _ in on[first : last + 1]])
@@ -80,6 +85,8 @@ def prepare(recording: Recording, ego_id: int, lanes: MapLanes, stops: StopLines
         human_time=float(t[reached] - t[0]),
         lines=lines,
         priority=priority,
+        all_way=tuple(all_way.Approach.of(s) for s in own),
+        all_way_others=all_way.junction(own, stops, params.junction_radius) if own else (),
         lane_ends=tuple(
             float(line.s[max(0, min(len(line.s) - 1, _last(point_lanes, lid)))]) for lid in match.lanes
         ),

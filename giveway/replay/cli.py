@@ -2,6 +2,7 @@
 
     giveway replay --map MAP.osm --origin LAT,LON --tracks FILE.csv --ego auto \\
         --policy giveway,never-yield --json OUT [--ego-mode pipeline|log] [--tracks-out DIR]
+        [--noise PROFILE --seed N] [--decisions FILE.jsonl] [--record FILE.mcap]
 """
 
 import argparse
@@ -11,10 +12,12 @@ from pathlib import Path
 
 from giveway.replay import params as replay_params
 from giveway.replay.case import EgoCase, ReplayError, crosses_a_line, prepare
+from giveway.replay.decisions import ReplayDecisionLog
 from giveway.replay.drive import Setting
 from giveway.replay.drive import run as drive
 from giveway.replay.longitudinal import Limits
-from giveway.replay.referee import judge, priority_tracks
+from giveway.replay.perception import RecordedPerception, run_seed
+from giveway.replay.referee import judge, priority_tracks, turn_priority
 from giveway.replay.summary import agreement, summarize
 from giveway.replay.tracks import Recording, TracksError, read_tracks, write_csv
 
@@ -36,6 +39,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--record", type=Path, metavar="FILE.mcap",
                    help="every stream of the giveway policy's runs as on the wire (giveway record / play)")
+    p.add_argument("--noise", default="none", metavar="PROFILE",
+                   help="the others through a perception noise profile of the closed loop (sim.yaml: none, mild, harsh, urban)")
+    p.add_argument("--seed", type=int, default=1, help="the noise's seed (each run's: from it and the ego track)")
+    p.add_argument("--decisions", type=Path, metavar="FILE.jsonl",
+                   help="every YieldDecision of the giveway policy's runs as a JSON line, tagged with the run")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if args.record is not None and args.record.suffix != ".mcap":
         raise SystemExit(f"giveway replay: --record {args.record}: give a .mcap file (every stream)")
     params = replay_params.load(args.params, args.set)
+    _check_noise(args.noise)
     origin = _origin(args.origin)
     try:
         recording = read_tracks(args.tracks, args.layout)
@@ -68,6 +77,14 @@ def run(args: argparse.Namespace) -> int:
             f"deadlocks={block['deadlocks']} progress={block['mean_progress_ratio']}"
         )
     return 0
+
+
+def _check_noise(name: str) -> None:
+    from giveway.sim.params import load as sim_load
+
+    known = sim_load().noise
+    if name not in known:
+        raise SystemExit(f"giveway replay: --noise {name!r}: no such profile (known: {', '.join(sorted(known))})")
 
 
 def _origin(text: str) -> tuple[float, float]:
@@ -142,22 +159,38 @@ def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> lis
 
             recording_to.enter_context(recorded(str(args.record), RuntimeConfig(connect=[stack.endpoint]), print))
         stack.serve_map(args.map, "--origin", f"{origin[0]},{origin[1]}")
-        link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]))
+        log = None if args.decisions is None else ReplayDecisionLog(args.decisions)
+        link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]), on_decision=log)
         try:
             stamp = 0.0
             for case in cases:
+                if log is not None:
+                    log.started(case.track.track_id, stamp)
                 runs.append(_one(case, recording, lanes, setting, params, args, link=link, stamp=stamp,
                                  health=stack.dead))
                 stamp += recording.end - recording.start + 300.0
         finally:
             link.close()
+            if log is not None:
+                log.close()
     return runs
 
 
+def _perception(args, setting: Setting, track_id: int) -> RecordedPerception | None:
+    """The others through ``--noise`` (None for ``none``: as recorded, every one of them)."""
+    if args.noise == "none":
+        return None
+    from giveway.sim.params import load as sim_load
+
+    profile = sim_load().noise[args.noise]
+    return RecordedPerception(profile, fov=setting.bridge.fov_range, seed=run_seed(args.seed, track_id), step=setting.dt)
+
+
 def _one(case, recording, lanes, setting, params, args, *, link, stamp, health) -> dict:
-    done = drive(case, recording, lanes, setting, link=link, stamp_base=stamp, health=health)
+    done = drive(case, recording, lanes, setting, link=link, stamp_base=stamp, health=health,
+                 perception=_perception(args, setting, case.track.track_id))
     ego = done.track(case) if setting.mode == "pipeline" else case.track
-    priority = priority_tracks(recording, case, lanes, params)
+    priority = priority_tracks(recording, case, lanes, params) | turn_priority(case, ego, recording, params)
     verdict = judge(case, ego, recording, priority, params)
     verdict["stale_steps"] = done.stale
     verdict["steps"] = len(done.t)

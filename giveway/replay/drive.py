@@ -13,6 +13,7 @@ import numpy as np
 
 from giveway.replay.case import EgoCase
 from giveway.replay.longitudinal import Limits, Motion, step
+from giveway.replay.perception import RecordedPerception
 from giveway.replay.route_path import route_message
 from giveway.replay.tracks import Recording, Track
 from giveway.schemas.v1 import Dimensions, EgoState, MapLanes, ObjectList, Pose
@@ -58,8 +59,10 @@ class Setting:
 
 
 def run(case: EgoCase, recording: Recording, lanes: MapLanes, setting: Setting, *,
-        link: PipelineLink | None, stamp_base: float, health) -> Drive:
-    """Drive ``case`` from its first recorded state until through, or ``setting.until``."""
+        link: PipelineLink | None, stamp_base: float, health,
+        perception: RecordedPerception | None = None) -> Drive:
+    """Drive ``case`` from its first recorded state until through, or ``setting.until``;
+    ``perception``: the others through a noise profile (None: as recorded)."""
     track, dt = case.track, setting.dt
     t0 = float(track.t[0])
     speeds = {ln.id: ln.speed_limit for ln in lanes.lanes}
@@ -82,10 +85,7 @@ def run(case: EgoCase, recording: Recording, lanes: MapLanes, setting: Setting, 
         answer, kind = None, None
         if link is not None:
             link.publish_state(state)
-            objects = ObjectList(stamp=state.stamp, objects=recording.objects_at(t, exclude=[track.track_id]))
-            seq = link.publish_objects(objects)
-            answer = link.wait_answer(seq, setting.bridge.lockstep_timeout)
-            kind = None if answer is None else link.decision_kind(seq, setting.bridge.lockstep_timeout)
+            answer, kind = _ask(link, _objects(recording, track, t, state, perception), setting)
         cap = min(setting.max_speed, speeds.get(case.lane_at(motion.s), setting.max_speed))
         if link is None:
             command = cap
@@ -105,6 +105,26 @@ def run(case: EgoCase, recording: Recording, lanes: MapLanes, setting: Setting, 
             motion = step(motion, command, dt, setting.limits)
         t = round(t + dt, 6)
     return drive
+
+
+def _objects(recording: Recording, track: Track, t: float, state: EgoState,
+             perception: RecordedPerception | None) -> ObjectList | None:
+    """This step's ObjectList: the others as recorded, or as perceived (None: nothing due yet)."""
+    others = recording.objects_at(t, exclude=[track.track_id])
+    if perception is None:
+        return ObjectList(stamp=state.stamp, objects=others)
+    return perception.observe(state.stamp, others, (state.pose.x, state.pose.y))
+
+
+def _ask(link: PipelineLink, objects: ObjectList | None, setting: Setting):
+    """The FSM's answer to ``objects`` and the decision's kind; with no ObjectList due this
+    step (perception latency), the latest answer, as the closed loop's bridge does."""
+    if objects is None:
+        return link.latest, None
+    seq = link.publish_objects(objects)
+    answer = link.wait_answer(seq, setting.bridge.lockstep_timeout)
+    kind = None if answer is None else link.decision_kind(seq, setting.bridge.lockstep_timeout)
+    return answer, kind
 
 
 def _ego_state(case: EgoCase, motion: Motion, stamp: float, dims: Dimensions) -> EgoState:

@@ -20,7 +20,16 @@ class ReplayParams(YamlParams):
     )
     stopped_speed: float = Field(ge=0.0, description="[m/s] at or below: standing, for the collision kinds")
     stop_speed: float = Field(gt=0.0, description="[m/s] below this before a stop line counts as stopped")
-    stop_window: float = Field(gt=0.0, description="[m] before a stop line where the stop must happen")
+    stop_window: float = Field(gt=0.0, description="[m] before a stop line where the stop must happen (ego's front bumper in it)")
+    past_line: float = Field(
+        ge=0.0, description="[m] a vehicle standing with its front up to this past an all-way-stop line is at it"
+    )
+    arrival_tie: float = Field(
+        ge=0.0, description="[s] at an all-way stop, vehicles that stood within this of ego arrived together"
+    )
+    junction_radius: float = Field(
+        gt=0.0, description="[m] all-way-stop lines this close to ego's are the same junction's"
+    )
     pet_threshold: float = Field(
         gt=0.0, description="[s] a post-encroachment time below this with a priority vehicle is a near miss"
     )

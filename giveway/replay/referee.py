@@ -8,6 +8,7 @@ Pure: numpy and stdlib.
 import numpy as np
 
 from giveway.geometry import arc_lengths
+from giveway.replay import all_way
 from giveway.replay.case import EgoCase
 from giveway.replay.contact import AT_FAULT, Box, classify, occupancy, overlap, path_crossing, post_encroachment_time
 from giveway.replay.judging import progress, stop_checks
@@ -76,14 +77,25 @@ def priority_tracks(recording: Recording, case: EgoCase, lanes: MapLanes, params
     return out
 
 
+def turn_priority(case: EgoCase, ego: Track, recording: Recording, params: ReplayParams) -> set[int]:
+    """The tracks whose turn came before ``ego``'s at its all-way stops (giveway.replay.all_way)."""
+    out: set[int] = set()
+    for own in case.all_way:
+        out |= all_way.turn_priority(ego=ego, own=own, others=case.all_way_others, recording=recording, params=params)
+    return out
+
+
 def judge(case: EgoCase, ego: Track, recording: Recording, priority: set[int], params: ReplayParams) -> dict:
-    """One run's verdict: collisions (at fault or not), stop lines, near misses, progress."""
+    """One run's verdict: collisions (at fault or not), stop lines, near misses, progress.
+    ``priority``: the tracks on lanes with priority over ego's (``priority_tracks``); at an
+    all-way stop, those whose turn came before ego's in this drive are added."""
+    priority = set(priority) | turn_priority(case, ego, recording, params)
     others = {tid: tr for tid, tr in recording.tracks.items() if tid != case.track.track_id}
     hits = collisions(ego, others, params)
     s = np.array([case.line.project(x, y)[0] for x, y in zip(ego.x, ego.y, strict=True)])
     v = np.hypot(ego.vx, ego.vy)
-    stops = stop_checks(
-        s, v, {ln.id: ln.s for ln in case.lines if ln.kind in ("stop", "all_way_stop")},
+    stops = stop_checks(  # where ego's front is: the line is where the front stops
+        s + ego.length / 2.0, v, {ln.id: ln.s for ln in case.lines if ln.kind in ("stop", "all_way_stop")},
         stop_speed=params.stop_speed, window=params.stop_window,
     )
     misses = [m for m in near_misses(ego, others, priority, params) if m["track"] not in {h["track"] for h in hits}]
