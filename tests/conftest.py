@@ -1,5 +1,6 @@
 """Fixtures for tests over real Zenoh between real processes on loopback."""
 
+import base64
 import subprocess
 import time
 from collections.abc import Iterator
@@ -61,3 +62,14 @@ def wait_until(predicate, timeout: float = 10.0, interval: float = 0.05) -> bool
             return True
         time.sleep(interval)
     return bool(predicate())
+
+
+def as_json(value):
+    """A msgpack document in JSON's terms: bin as base64 text (JSON Schema's "binary")."""
+    if isinstance(value, bytes):
+        return base64.b64encode(value).decode()
+    if isinstance(value, dict):
+        return {k: as_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [as_json(v) for v in value]
+    return value

@@ -3,7 +3,6 @@ recording holds every stream with its schema and every message the run had; play
 lockstep against freshly started services it gives the recorded answers exactly, and a
 changed decider parameter is reported as differences."""
 
-import base64
 import json
 import struct
 import subprocess
@@ -14,6 +13,7 @@ import jsonschema
 import msgpack
 import pytest
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from conftest import as_json
 from mcap.reader import make_reader
 
 from giveway.record.channels import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_name, stream_of_key
@@ -46,16 +46,6 @@ def demo(tmp_path_factory) -> tuple[Path, Path, str]:
                    "--report", "report", cwd=tmp)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     return tmp / "demo.mcap", tmp / "decisions.jsonl", done.stdout
-
-
-def as_json(value):
-    if isinstance(value, bytes):
-        return base64.b64encode(value).decode()
-    if isinstance(value, dict):
-        return {k: as_json(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [as_json(v) for v in value]
-    return value
 
 
 def test_the_recording_has_every_stream_with_its_schema(demo):

@@ -1,13 +1,13 @@
 """Recordings: keys to streams, channel schemas, the MCAP file written and read back, and
 the comparison of recorded with new answers, on plain data (no Zenoh)."""
 
-import base64
 import json
 from pathlib import Path
 
 import jsonschema
 import msgpack
 import pytest
+from conftest import as_json
 from mcap.reader import make_reader
 
 from giveway.record.channels import (
@@ -35,17 +35,6 @@ def _key(stream) -> str:
 
 def _every_stream():
     return [s for versions in STREAM_VERSIONS.values() for s in versions.values()]
-
-
-def as_json(value):
-    """A msgpack document in JSON's terms: bin as base64 text (JSON Schema's "binary")."""
-    if isinstance(value, bytes):
-        return base64.b64encode(value).decode()
-    if isinstance(value, dict):
-        return {k: as_json(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [as_json(v) for v in value]
-    return value
 
 
 def test_every_key_names_its_stream_and_major():
