@@ -42,6 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise", default="none", metavar="PROFILE",
                    help="the others through a perception noise profile of the closed loop (sim.yaml: none, mild, harsh, urban)")
     p.add_argument("--seed", type=int, default=1, help="the noise's seed (each run's: from it and the ego track)")
+    p.add_argument("--report", type=Path, metavar="DIR",
+                   help="the explaining figure of every giveway run: DIR/runs/track-<id>.png (drawn from --record's file, else DIR/giveway.mcap)")
     p.add_argument("--decisions", type=Path, metavar="FILE.jsonl",
                    help="every YieldDecision of the giveway policy's runs as a JSON line, tagged with the run")
 
@@ -55,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit("giveway replay: --ego-mode log replays the human; only --policy giveway decides on it")
     if args.record is not None and args.record.suffix != ".mcap":
         raise SystemExit(f"giveway replay: --record {args.record}: give a .mcap file (every stream)")
+    if args.report is not None and args.record is None:
+        args.record = args.report / "giveway.mcap"
     params = replay_params.load(args.params, args.set)
     _check_noise(args.noise)
     origin = _origin(args.origin)
@@ -68,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
     for policy in policies:
         runs = _run_policy(policy, cases, recording, lanes, params=params, args=args, origin=origin)
         out["policies"][policy] = summarize(runs, mode=args.ego_mode)
+        if policy == "giveway" and args.report is not None:
+            _figures(args, cases, runs, recording)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=2) + "\n")
     for policy, block in out["policies"].items():
@@ -162,18 +168,34 @@ def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> lis
         log = None if args.decisions is None else ReplayDecisionLog(args.decisions)
         link = PipelineLink(RuntimeConfig(connect=[stack.endpoint]), on_decision=log)
         try:
-            stamp = 0.0
-            for case in cases:
+            for case, stamp in zip(cases, stamp_bases(recording, len(cases)), strict=True):
                 if log is not None:
                     log.started(case.track.track_id, stamp)
                 runs.append(_one(case, recording, lanes, setting, params, args, link=link, stamp=stamp,
                                  health=stack.dead))
-                stamp += recording.end - recording.start + 300.0
         finally:
             link.close()
             if log is not None:
                 log.close()
     return runs
+
+
+def stamp_bases(recording: Recording, n: int) -> list[float]:
+    """[s] the pipeline time each of ``n`` runs starts from: 300 s apart beyond the recording's
+    length, so that each run is an episode of its own to the services and the report."""
+    return [k * (recording.end - recording.start + 300.0) for k in range(n)]
+
+
+def _figures(args, cases: list[EgoCase], runs: list[dict], recording: Recording) -> None:
+    """The explaining figure of every giveway run, from the runs' recording."""
+    from giveway.record.report import episode_figures
+    from giveway.sim.warmup import WARMUP_LEAD
+
+    titles = [f"{recording.source} track {r['track']}: {'success' if r['success'] else 'FAILED'}" for r in runs]
+    outs = [args.report / "runs" / f"track-{c.track.track_id}.png" for c in cases]
+    t0s = [b + WARMUP_LEAD for b in stamp_bases(recording, len(cases))]
+    drawn = episode_figures(args.record, outs, titles=titles, t0s=t0s)
+    print(f"explaining figures of {len(drawn)} runs in {args.report / 'runs'}")
 
 
 def _perception(args, setting: Setting, track_id: int) -> RecordedPerception | None:

@@ -57,6 +57,7 @@ def test_every_driver_as_ego_stops_and_waits_its_turn_never_yield_is_caught(scen
     done = replay(
         folder, "--ego", "auto", "--policy", "giveway,never-yield", "--json", str(out),
         "--tracks-out", str(tracks), "--workdir", str(folder / "w1"), "--record", str(record),
+        "--report", str(folder / "report"),
     )
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     policies = json.loads(out.read_text())["policies"]
@@ -66,6 +67,9 @@ def test_every_driver_as_ego_stops_and_waits_its_turn_never_yield_is_caught(scen
     assert ours["stop_violations"] == 0 and ours["success_ratio"] == 1.0
     assert ours["mean_progress_ratio"] >= 0.8
     assert naive["stop_violations"] == 4 and naive["at_fault_collisions"] + naive["near_misses"] >= 1
+    figures = sorted((folder / "report" / "runs").glob("track-*.png"))
+    assert [f.name for f in figures] == [f"track-{k}.png" for k in (1, 2, 3, 4)]
+    assert all(f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for f in figures)
     # the human's run (track 1): it waited for track 3, which stopped before it, and said so
     said = reasons(record)
     assert any("all-way stop: 3 stopped" in r and "before ego" in r for r in said), said[-5:]
