@@ -69,11 +69,14 @@ def run(args: argparse.Namespace) -> int:
     lanes, stops = _map(args.map, origin)
     cases = _cases(recording, lanes, stops, params, args.ego)
     out: dict = {"policies": {}}
-    for policy in policies:
-        runs = _run_policy(policy, cases, recording, lanes, params=params, args=args, origin=origin)
-        out["policies"][policy] = summarize(runs, mode=args.ego_mode)
-        if policy == "giveway" and args.report is not None:
-            _figures(args, cases, runs, recording)
+    with _progress() as bar:
+        for policy in policies:
+            task = bar.add_task(f"{policy:12s}", total=len(cases))
+            runs = _run_policy(policy, cases, recording, lanes, params=params, args=args, origin=origin,
+                               done=lambda task=task: bar.advance(task))
+            out["policies"][policy] = summarize(runs, mode=args.ego_mode)
+            if policy == "giveway" and args.report is not None:
+                _figures(args, cases, runs, recording)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=2) + "\n")
     for policy, block in out["policies"].items():
@@ -133,7 +136,16 @@ def _cases(recording: Recording, lanes, stops, params, ego: str) -> list[EgoCase
         raise SystemExit(f"giveway replay: {exc}") from None
 
 
-def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> list[dict]:
+def _progress():
+    """A progress bar of runs per policy, on stderr."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                    console=Console(stderr=True))
+
+
+def _run_policy(policy, cases, recording, lanes, *, params, args, origin, done=lambda: None) -> list[dict]:
     from giveway.sim import closed_loop
     from giveway.sim.params import load as sim_load
 
@@ -153,6 +165,7 @@ def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> lis
     if policy == "never-yield":
         for case in cases:
             runs.append(_one(case, recording, lanes, setting, params, args, link=None, stamp=0.0, health=None))
+            done()
         return runs
     from giveway.runtime import RuntimeConfig
     from giveway.sim.pipeline import PipelineLink
@@ -173,6 +186,7 @@ def _run_policy(policy, cases, recording, lanes, *, params, args, origin) -> lis
                     log.started(case.track.track_id, stamp)
                 runs.append(_one(case, recording, lanes, setting, params, args, link=link, stamp=stamp,
                                  health=stack.dead))
+                done()
         finally:
             link.close()
             if log is not None:
