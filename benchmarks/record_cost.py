@@ -53,7 +53,7 @@ def main() -> None:
     med = {kind: statistics.median(r["pipeline_ms"] for r in rows) for kind, rows in runs.items()}
     rec = statistics.median(r["recorder_ms"] for r in runs["with"])
     print(json.dumps({
-        "pipeline_cpu_ms_per_objectlist": med,
+        "pipeline_cpu_ms_per_objectlist": {k: round(v, 2) for k, v in med.items()},
         "ratio_with_over_without": round(med["with"] / med["without"], 3),
         "recorder_cpu_ms_per_objectlist": round(rec, 2),
         "runs": runs,
