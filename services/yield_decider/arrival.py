@@ -28,11 +28,11 @@ Pure: no clock, ``now`` is pipeline time.
 """
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-from giveway.schemas.v1 import AgentVerdict, EgoState, StopLine, StopLines
+from giveway.schemas.v1 import AgentVerdict, EgoState, Lane, StopLine, StopLines
 from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.params import DeciderParams
 
@@ -63,15 +63,24 @@ class AgentTurn:
     why: str
 
 
-def junction_lines(ego_line: StopLine, stop_lines: StopLines, params: DeciderParams) -> dict[str, StopLine]:
-    """The other all-way-stop lines of ego's junction, by the lane they end: those within
-    ``all_way_stop_radius`` of ego's line."""
-    out = {}
+def junction_lines(
+    ego_line: StopLine,
+    stop_lines: StopLines,
+    params: DeciderParams,
+    lanes: Mapping[str, Lane] | None = None,
+) -> dict[str, StopLine]:
+    """The other all-way-stop lines of ego's junction (within ``all_way_stop_radius`` of ego's
+    line), by the lane they end and, with ``lanes``, by the lanes that start at them: a
+    vehicle standing a little past its line is already on one of those."""
+    out: dict[str, StopLine] = {}
     for line in stop_lines.stop_lines:
         if line.kind != KIND or line.id == ego_line.id or line.lane == ego_line.lane:
             continue
         if math.hypot(line.pose.x - ego_line.pose.x, line.pose.y - ego_line.pose.y) <= params.all_way_stop_radius:
             out[line.lane] = line
+    if lanes is not None:
+        past = {succ: line for lane, line in out.items() if lane in lanes for succ in lanes[lane].successors}
+        out.update({succ: line for succ, line in past.items() if succ not in out})
     return out
 
 

@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-from giveway.schemas.v1 import AgentVerdict, EgoState, FailSafe, Leader, NoYieldArea, StopLines, Yield, YieldDecision
+from giveway.schemas.v1 import AgentVerdict, EgoState, FailSafe, Lane, Leader, NoYieldArea, StopLines, Yield, YieldDecision
 from giveway.schemas.v2 import PredictedObject, PredictedObjects
 from giveway.services.yield_decider import arrival, vectorised
 from giveway.services.yield_decider.agent_paths import Path, agent_paths
@@ -90,7 +90,9 @@ def decide_with(
     view = ego_view(
         frame, s_ego=s_ego, ego=ego, s_end=area.s_end, lanes=lanes, state=state, now=now, params=params
     )
-    turns, state = _all_way_stop(area=area, ego=ego, objects=objects, stop_lines=stop_lines, state=state, params=params, now=now)
+    turns, state = _all_way_stop(
+        area=area, ego=ego, objects=objects, stop_lines=stop_lines, lanes=lanes, state=state, params=params, now=now
+    )
     skip = [r.follower or not k for r, k in zip(f1, near, strict=True)]
     if turns is not None:
         waits = state.arrivals.ego is not None  # ego stopped first: those still coming wait their turn
@@ -115,6 +117,7 @@ def _all_way_stop(
     ego: EgoState,
     objects: Sequence[PredictedObject],
     stop_lines: StopLines,
+    lanes: dict[str, Lane],
     state: DeciderState,
     params: DeciderParams,
     now: float,
@@ -124,7 +127,7 @@ def _all_way_stop(
     if area.stop_line.kind != arrival.KIND:
         return None, state
     book = arrival.ego_arrival(state.arrivals, distance=area.distance, ego=ego, params=params, now=now)
-    lines = arrival.junction_lines(area.stop_line, stop_lines, params)
+    lines = arrival.junction_lines(area.stop_line, stop_lines, params, lanes=lanes)
     turns, book = arrival.turns(book, ego_line=area.stop_line, lines=lines, objects=objects, params=params, now=now)
     return turns, replace(state, arrivals=book)
 

@@ -147,3 +147,12 @@ def test_a_car_over_its_line_never_seen_to_stop_is_a_violator_unless_it_can_stil
     lines = arrival.junction_lines(sc.stop_lines[0], sc.inputs().stop_lines, P)
     [got], _ = arrival.turns(arrival.Arrivals(ego=T0), ego_line=sc.stop_lines[0], lines=lines, objects=sc.agents, params=P, now=T0)
     assert got.turn == turn, got
+
+
+def test_a_car_standing_past_its_line_on_the_lane_after_it_is_still_at_its_line() -> None:
+    sc = scene(agents=[(40, EAST, {"back": 1.25})])  # front 1.0 m past its line
+    sc.agents[0] = sc.agents[0].model_copy(update={"lane_ids": ["j_1_s"]})  # matched to the junction lane
+    lines = arrival.junction_lines(sc.stop_lines[0], sc.inputs().stop_lines, P, lanes=sc.lanes)
+    assert lines["j_1_s"].lane == "in_1" and lines["in_1"].lane == "in_1"
+    [got], book = arrival.turns(arrival.Arrivals(), ego_line=sc.stop_lines[0], lines=lines, objects=sc.agents, params=P, now=T0)
+    assert got.turn == "first" and book.agents == ((40, T0),)
