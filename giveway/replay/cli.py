@@ -113,10 +113,15 @@ def _map(path: Path, origin: tuple[float, float]):
         raise SystemExit(f"giveway replay: {exc}") from None
 
 
+NOT_EGO = ("pedestrian", "bicycle")  # --ego auto drives vehicles only
+
+
 def _cases(recording: Recording, lanes, stops, params, ego: str) -> list[EgoCase]:
     if ego == "auto":
         cases = []
         for tid in sorted(recording.tracks):
+            if recording.tracks[tid].object_class in NOT_EGO:
+                continue
             try:
                 case = prepare(recording, tid, lanes, stops, params)
             except ReplayError:

@@ -64,3 +64,16 @@ def test_the_hand_made_map_loads_with_four_all_way_stop_lines_and_turns(tmp_path
     assert junction == {str(ids[f"{k}_{t}"]) for k in range(4) for t in ("straight", "left", "right")}
     path = four_way_stop.centreline(four_way_stop.route(0, "left"))
     assert np.hypot(*(path[-1] - (-66.0, 1.75))) < 0.01  # the left turn ends on the west arm's way out
+
+
+def test_ego_auto_takes_every_vehicle_crossing_a_line_and_no_bicycle(tmp_path) -> None:
+    from dataclasses import replace
+
+    from giveway.replay.cli import _cases
+
+    four_way_stop.build_map(tmp_path / "m.osm")
+    lanes, stops = load_map(tmp_path / "m.osm", MapParams(lanelet2_origin=four_way_stop.ORIGIN)).to_messages()
+    rec = four_way_stop.recording()
+    assert [c.track.track_id for c in _cases(rec, lanes, stops, P, "auto")] == [1, 2, 3, 4]
+    rec.tracks[2] = replace(rec.tracks[2], object_class="bicycle")
+    assert [c.track.track_id for c in _cases(rec, lanes, stops, P, "auto")] == [1, 3, 4]
