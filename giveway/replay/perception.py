@@ -9,7 +9,7 @@ Recorded vehicles keep their track ids; ghosts get ids from ``GHOST_IDS`` on.
 import random
 
 from giveway.schemas.v1 import ObjectList, TrackedObject
-from giveway.sim.noise import Delay, Ghosts, Truth, perceive
+from giveway.sim.noise import NoisyView, Truth
 from giveway.sim.params import NoiseProfile
 
 GHOST_IDS = 1_000_000  # the first ghost's track id: above every recording's
@@ -20,11 +20,7 @@ class RecordedPerception:
     the ObjectList due now (None while the profile's latency has not passed yet)."""
 
     def __init__(self, noise: NoiseProfile, *, fov: float, seed: int, step: float) -> None:
-        self.noise = noise
-        self.fov = noise.range or fov
-        self.rng = random.Random(seed)
-        self.delay: Delay[ObjectList] = Delay(noise.latency, step)
-        self.ghosts = Ghosts(noise, step)
+        self.view = NoisyView(noise, fov, random.Random(seed), step)
         self._ghost_ids: dict[str, int] = {}
 
     def track_id(self, vid: str) -> int:
@@ -42,9 +38,7 @@ class RecordedPerception:
             )
             for o in objects
         ]
-        seen = perceive(truth, ego_xy, self.noise, self.fov, self.rng, self.track_id)
-        seen += self.ghosts.frame(ego_xy, self.fov, self.rng, self.track_id)
-        return self.delay(ObjectList(stamp=stamp, objects=seen))
+        return self.view.observe(stamp, truth, ego_xy, self.track_id)
 
 
 def run_seed(seed: int, track_id: int) -> int:

@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Generic, TypeVar
 
-from giveway.schemas.v1 import TrackedObject
+from giveway.schemas.v1 import ObjectList, TrackedObject
 from giveway.schemas.v1.objects import ObjectClass, TurnSignal
 from giveway.sim.params import NoiseProfile
 
@@ -159,3 +159,23 @@ class Delay(Generic[T]):
             return self.queue.popleft()
         return None
 
+
+
+class NoisyView:
+    """One episode's perception through a noise profile: each frame's truth in (every other
+    vehicle), the ObjectList due after the profile's latency out — the vehicles within the
+    field of view (the profile's ``range``, else ``fov``) as perceived, and the ghosts."""
+
+    def __init__(self, noise: NoiseProfile, fov: float, rng: random.Random, step: float) -> None:
+        self.noise = noise
+        self.fov = noise.range or fov
+        self.rng = rng
+        self.delay: Delay[ObjectList] = Delay(noise.latency, step)
+        self.ghosts = Ghosts(noise, step)
+
+    def observe(
+        self, stamp: float, truth: Sequence[Truth], ego_xy: tuple[float, float], track_id: Callable[[str], int]
+    ) -> ObjectList | None:
+        objs = perceive(truth, ego_xy, self.noise, self.fov, self.rng, track_id)
+        objs += self.ghosts.frame(ego_xy, self.fov, self.rng, track_id)
+        return self.delay(ObjectList(stamp=stamp, objects=objs))

@@ -7,7 +7,7 @@ import random
 import libsumo as traci
 
 from giveway.schemas.v1 import ObjectList
-from giveway.sim.noise import Delay, Ghosts, Truth, perceive
+from giveway.sim.noise import NoisyView, Truth
 from giveway.sim.params import NoiseProfile
 from giveway.sim.sumo_io import center_pose, turn_signal
 
@@ -30,12 +30,8 @@ class Perception:
     """SUMO's ground truth as an ObjectList: centres from front bumpers, seeded noise, latency."""
 
     def __init__(self, noise: NoiseProfile, fov: float, rng: random.Random, step: float) -> None:
-        self.noise = noise
-        self.fov = noise.range or fov
-        self.rng = rng
+        self.view = NoisyView(noise, fov, rng, step)
         self.ids: dict[str, int] = {}  # SUMO vehicle id (or ghost-<n>) -> track id
-        self.delay: Delay[ObjectList] = Delay(noise.latency, step)
-        self.ghosts = Ghosts(noise, step)
         self._types: dict[str, tuple[float, float, float, str]] = {}
 
     def track_id(self, vid: str) -> int:
@@ -73,6 +69,4 @@ class Perception:
 
     def observe(self, stamp: float, ego: str, ego_xy: tuple[float, float]) -> ObjectList | None:
         """This step's frame goes in; the frame due after the latency comes out (None before)."""
-        objs = perceive(self.truth(ego), ego_xy, self.noise, self.fov, self.rng, self.track_id)
-        objs += self.ghosts.frame(ego_xy, self.fov, self.rng, self.track_id)
-        return self.delay(ObjectList(stamp=stamp, objects=objs))
+        return self.view.observe(stamp, self.truth(ego), ego_xy, self.track_id)
