@@ -4,6 +4,7 @@ Polylines are ``(N, 2)`` or ``(N, 3)`` float arrays of ``x [m], y [m][, yaw [rad
 Distance along a path is the sum of segment lengths (paper section 4.1, Figure 3).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,18 @@ Array = NDArray[np.float64]
 def wrap_angle(angle: Array | float) -> Array | float:
     """Angle(s) wrapped into [-pi, pi)."""
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def approach_side(ego_yaw: float, other_yaw: float) -> str:
+    """Where traffic heading ``other_yaw`` [rad] comes from, seen by one heading ``ego_yaw``:
+    ``right`` when it heads 45–135° to the left of ego (it crosses from ego's right),
+    ``left`` when 45–135° to the right, ``oncoming`` or ``same way`` otherwise."""
+    turn = math.remainder(other_yaw - ego_yaw, math.tau)
+    if math.pi / 4 < turn < 3 * math.pi / 4:
+        return "right"
+    if -3 * math.pi / 4 < turn < -math.pi / 4:
+        return "left"
+    return "oncoming" if abs(turn) >= 3 * math.pi / 4 else "same way"
 
 
 def arc_lengths(xy: Array) -> Array:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from giveway import geometry
 from giveway.replay.params import ReplayParams
 from giveway.replay.tracks import Recording, Track
 from giveway.schemas.v1 import StopLine, StopLines
@@ -72,9 +73,8 @@ def stood_at(track: Track, line: Approach, params: ReplayParams) -> tuple[float 
 
 
 def on_the_right(ego: Approach, other: Approach) -> bool:
-    """Whether ``other``'s traffic comes from ego's right: its lane heads 45-135° to the left."""
-    turn = math.remainder(other.yaw - ego.yaw, math.tau)
-    return math.pi / 4 < turn < 3 * math.pi / 4
+    """Whether ``other``'s traffic comes from ego's right (giveway.geometry.approach_side)."""
+    return geometry.approach_side(ego.yaw, other.yaw) == "right"
 
 
 def turn_priority(

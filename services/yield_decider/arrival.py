@@ -32,6 +32,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
+from giveway import geometry
 from giveway.schemas.v1 import AgentVerdict, EgoState, Lane, StopLine, StopLines
 from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.params import DeciderParams
@@ -173,15 +174,10 @@ def _order(
 
 
 def side_of(ego_line: StopLine, line: StopLine) -> str:
-    """Where a line's traffic comes from, seen from ego's: ``on ego's right`` when its lane
-    heads 45–135° to the left of ego's (it crosses from the right), ``left`` when to the
-    right, ``oncoming`` or ``same way`` otherwise."""
-    turn = math.remainder(line.pose.yaw - ego_line.pose.yaw, math.tau)
-    if math.pi / 4 < turn < 3 * math.pi / 4:
-        return "on ego's right"
-    if -3 * math.pi / 4 < turn < -math.pi / 4:
-        return "left"
-    return "oncoming" if abs(turn) >= 3 * math.pi / 4 else "same way"
+    """Where a line's traffic comes from, seen from ego's (giveway.geometry.approach_side):
+    ``on ego's right``, ``left``, ``oncoming`` or ``same way``."""
+    side = geometry.approach_side(ego_line.pose.yaw, line.pose.yaw)
+    return "on ego's right" if side == "right" else side
 
 
 def insist(agents: Sequence[AgentVerdict], agent_turns: Sequence[AgentTurn | None]) -> list[AgentVerdict]:
