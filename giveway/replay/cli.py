@@ -17,7 +17,7 @@ from giveway.replay.drive import Setting
 from giveway.replay.drive import run as drive
 from giveway.replay.longitudinal import Limits
 from giveway.replay.perception import RecordedPerception, run_seed
-from giveway.replay.referee import judge, priority_tracks, turn_priority
+from giveway.replay.referee import judge, priority_of
 from giveway.replay.summary import agreement, summarize
 from giveway.replay.tracks import Recording, TracksError, read_tracks, write_csv
 
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     if args.report is not None and args.record is None:
         args.record = args.report / "giveway.mcap"
     params = replay_params.load(args.params, args.set)
-    _check_noise(args.noise)
+    sim = _sim_params(args.noise)
     origin = _origin(args.origin)
     try:
         recording = read_tracks(args.tracks, args.layout)
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     with _progress() as bar:
         for policy in policies:
             task = bar.add_task(f"{policy:12s}", total=len(cases))
-            runs = _run_policy(policy, cases, recording, lanes, params=params, args=args, origin=origin,
+            runs = _run_policy(policy, cases, recording, lanes, params=params, sim=sim, args=args, origin=origin,
                                done=lambda task=task: bar.advance(task))
             out["policies"][policy] = summarize(runs, mode=args.ego_mode)
             if policy == "giveway" and args.report is not None:
@@ -88,12 +88,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_noise(name: str) -> None:
+def _sim_params(noise: str):
+    """The closed loop's parameters (the lockstep's timeouts, the noise profiles), once;
+    ``noise`` must name one of its profiles."""
     from giveway.sim.params import load as sim_load
 
-    known = sim_load().noise
-    if name not in known:
-        raise SystemExit(f"giveway replay: --noise {name!r}: no such profile (known: {', '.join(sorted(known))})")
+    sim = sim_load()
+    if noise not in sim.noise:
+        raise SystemExit(f"giveway replay: --noise {noise!r}: no such profile (known: {', '.join(sorted(sim.noise))})")
+    return sim
 
 
 def _origin(text: str) -> tuple[float, float]:
@@ -150,11 +153,9 @@ def _progress():
                     console=Console(stderr=True))
 
 
-def _run_policy(policy, cases, recording, lanes, *, params, args, origin, done=lambda: None) -> list[dict]:
+def _run_policy(policy, cases, recording, lanes, *, params, sim, args, origin, done=lambda: None) -> list[dict]:
     from giveway.sim import closed_loop
-    from giveway.sim.params import load as sim_load
 
-    bridge = sim_load().bridge
     loop = closed_loop.load()
     vehicle = {**_vehicle_defaults(), **loop.vehicle}
     setting = Setting(
@@ -162,9 +163,10 @@ def _run_policy(policy, cases, recording, lanes, *, params, args, origin, done=l
         mode=args.ego_mode,
         limits=Limits(max_accel=float(vehicle["max_accel"]), max_decel=float(vehicle["emergency_decel"])),
         max_speed=float(vehicle["max_speed"]),
-        bridge=bridge,
+        bridge=sim.bridge,
         dt=params.step_length,
         until=recording.end,
+        noise=None if args.noise == "none" else sim.noise[args.noise],
     )
     runs = []
     if policy == "never-yield":
@@ -219,19 +221,16 @@ def _figures(args, cases: list[EgoCase], runs: list[dict], recording: Recording)
 
 def _perception(args, setting: Setting, track_id: int) -> RecordedPerception | None:
     """The others through ``--noise`` (None for ``none``: as recorded, every one of them)."""
-    if args.noise == "none":
+    if setting.noise is None:
         return None
-    from giveway.sim.params import load as sim_load
-
-    profile = sim_load().noise[args.noise]
-    return RecordedPerception(profile, fov=setting.bridge.fov_range, seed=run_seed(args.seed, track_id), step=setting.dt)
+    return RecordedPerception(setting.noise, fov=setting.bridge.fov_range, seed=run_seed(args.seed, track_id), step=setting.dt)
 
 
 def _one(case, recording, lanes, setting, params, args, *, link, stamp, health) -> dict:
     done = drive(case, recording, lanes, setting, link=link, stamp_base=stamp, health=health,
                  perception=_perception(args, setting, case.track.track_id))
     ego = done.track(case) if setting.mode == "pipeline" else case.track
-    priority = priority_tracks(recording, case, lanes, params) | turn_priority(case, ego, recording, params)
+    priority = priority_of(case, ego, recording, lanes, params)
     verdict = judge(case, ego, recording, priority, params)
     verdict["stale_steps"] = done.stale
     verdict["steps"] = len(done.t)

@@ -17,7 +17,7 @@ from giveway.replay.perception import RecordedPerception
 from giveway.replay.route_path import route_message
 from giveway.replay.tracks import Recording, Track
 from giveway.schemas.v1 import Dimensions, EgoState, MapLanes, ObjectList, Pose
-from giveway.sim.params import BridgeParams
+from giveway.sim.params import BridgeParams, NoiseProfile
 from giveway.sim.pipeline import PipelineLink
 from giveway.sim.pipeline_policy import speed_command
 from giveway.sim.warmup import WARMUP_LEAD, warm_up
@@ -56,6 +56,7 @@ class Setting:
     bridge: BridgeParams
     dt: float  # [s]
     until: float  # [s] recording time the drive ends at the latest
+    noise: NoiseProfile | None = None  # the others through this perception noise (None: as recorded)
 
 
 def run(case: EgoCase, recording: Recording, lanes: MapLanes, setting: Setting, *,

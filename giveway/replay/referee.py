@@ -85,11 +85,15 @@ def turn_priority(case: EgoCase, ego: Track, recording: Recording, params: Repla
     return out
 
 
+def priority_of(case: EgoCase, ego: Track, recording: Recording, lanes: MapLanes, params: ReplayParams) -> set[int]:
+    """The tracks that had priority over ``ego`` (the drive judged): on lanes with priority
+    over its give-way lines, and at its all-way stops those whose turn came before its own."""
+    return priority_tracks(recording, case, lanes, params) | turn_priority(case, ego, recording, params)
+
+
 def judge(case: EgoCase, ego: Track, recording: Recording, priority: set[int], params: ReplayParams) -> dict:
-    """One run's verdict: collisions (at fault or not), stop lines, near misses, progress.
-    ``priority``: the tracks on lanes with priority over ego's (``priority_tracks``); at an
-    all-way stop, those whose turn came before ego's in this drive are added."""
-    priority = set(priority) | turn_priority(case, ego, recording, params)
+    """One run's verdict: collisions (at fault or not), stop lines, near misses, progress;
+    ``priority``: the tracks that had priority over ego (``priority_of``)."""
     others = {tid: tr for tid, tr in recording.tracks.items() if tid != case.track.track_id}
     hits = collisions(ego, others, params)
     s = np.array([case.line.project(x, y)[0] for x, y in zip(ego.x, ego.y, strict=True)])

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from giveway.replay import four_way_stop
 from giveway.replay import params as replay_params
 from giveway.replay.case import prepare
-from giveway.replay.referee import judge, priority_tracks
+from giveway.replay.referee import judge, priority_of
 from giveway.replay.tracks import read_tracks, write_csv
 from giveway.schemas import decode_envelope
 from giveway.schemas.v1 import YieldDecision
@@ -80,7 +80,7 @@ def test_every_driver_as_ego_stops_and_waits_its_turn_never_yield_is_caught(scen
         tid = run["track"]
         case = prepare(recording, tid, lanes, stops, params)
         driven = read_tracks(tracks / f"giveway_{tid}.csv").tracks[tid]
-        again = judge(case, driven, recording, priority_tracks(recording, case, lanes, params), params)
+        again = judge(case, driven, recording, priority_of(case, driven, recording, lanes, params), params)
         assert {k: run[k] for k in again} == again, tid
 
 
