@@ -49,9 +49,6 @@ class Arrivals:
     ego: float | None = None  # [s] pipeline time ego stopped at its line
     agents: tuple[tuple[int, float], ...] = ()  # (track id, [s] when it stopped at its line)
 
-    def of(self, track_id: int) -> float | None:
-        return dict(self.agents).get(track_id)
-
 
 @dataclass(frozen=True)
 class AgentTurn:
