@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         from giveway.record.report import episode_figure
 
-        figure = Path(args.report) / f"{sc.name}-{sc.episode_seed}.png"
+        figure = Path(args.report) / f"{sc.stem}-{sc.episode_seed}.png"
         title = f"{sc.name} episode {sc.episode_seed}: {'success' if result.success else 'FAILED'}"
         emit(f"explaining figure: {episode_figure(Path(_mcaps(args, sc)[0]), figure, title=title).resolve()}")
     emit(verdict_line(result))
@@ -110,7 +110,7 @@ def _mcaps(args: argparse.Namespace, sc) -> list[str]:
     """The .mcap files to record: those of --record, or with --report and none, one in DIR."""
     paths = mcap_paths(args.record)
     if args.report and not paths:
-        paths = [str(Path(args.report) / f"{sc.name}-{sc.episode_seed}.mcap")]
+        paths = [str(Path(args.report) / f"{sc.stem}-{sc.episode_seed}.mcap")]
     return paths
 
 

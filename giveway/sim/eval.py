@@ -27,6 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--routes", help="routes file defining the traffic and the ego vehicle")
     parser.add_argument("--ego", default="ego", help="ego's vehicle id in --routes (default ego)")
     parser.add_argument("--episodes", type=int, default=5, help="episodes per scenario (default 5)")
+    parser.add_argument(
+        "--per-family",
+        type=int,
+        metavar="N",
+        help="of a generated suite, only the first N scenarios of every family (default: all)",
+    )
     parser.add_argument("--seed", type=int, default=1, help="base seed: episode k uses seed*1000+k")
     parser.add_argument(
         "--policy",
@@ -51,6 +57,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SERVICE:KEY=VALUE",
         help="a parameter of one of the giveway policy's services (prediction, decider, fsm), "
         "e.g. decider:follow_time_threshold=2.0; after the closed loop's own settings; repeatable",
+    )
+    parser.add_argument(
+        "--pipeline-params",
+        metavar="FILE",
+        help="a YAML with a section per service (prediction, decider, fsm), e.g. the one "
+        "`giveway tune` writes; before --pipeline-set",
     )
     parser.add_argument(
         "--decisions",
@@ -85,7 +97,7 @@ def episode_list(args: argparse.Namespace, workdir: Path) -> list:
         return [scenarios.from_files(args.net, args.routes, args.ego, workdir, s) for s in seeds]
     return [
         scenarios.build(name, workdir, s)
-        for name in scenarios.names(args.suite or "standard")
+        for name in scenarios.names(args.suite or "standard", args.per_family)
         for s in seeds
     ]
 
@@ -141,8 +153,8 @@ def _checked_inputs(args: argparse.Namespace, policies: list[str]):
         print(f"giveway eval: {exc}", file=sys.stderr)
         return None
     try:
-        settings = pipeline_settings(args.pipeline_set)
-    except ValueError as exc:
+        settings = pipeline_settings([*pipeline_file(args.pipeline_params), *args.pipeline_set])
+    except (ValueError, OSError) as exc:
         print(f"giveway eval: {exc}", file=sys.stderr)
         return None
     if args.noise not in params.noise:
@@ -197,6 +209,25 @@ def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings
                 return None
             summary["policies"][policy] = summarize(results)
     return summary
+
+
+def pipeline_file(path: str | None) -> list[str]:
+    """``SERVICE:KEY=VALUE`` items of a YAML with a section per service (nested keys dotted)."""
+    if path is None:
+        return []
+    import yaml
+
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ValueError(f"--pipeline-params {path}: expected a section per service, e.g. decider: {{KEY: VALUE}}")
+
+    def items(prefix: str, d: dict) -> list[str]:
+        out = []
+        for k, v in d.items():
+            out += items(f"{prefix}{k}.", v) if isinstance(v, dict) else [f"{prefix}{k}={json.dumps(v)}"]
+        return out
+
+    return [f"{service}:{item}" for service, section in data.items() for item in items("", section)]
 
 
 def pipeline_settings(overrides: list[str]) -> dict[str, tuple[str, ...]]:
@@ -294,7 +325,7 @@ def _episode_figures(mcap: Path, episodes: list, summary: dict, params, outdir: 
     results = summary["policies"]["giveway"]["per_episode"]
     titles = [f"{r['scenario']} episode {r['episode_seed']}: {'success' if r['success'] else 'FAILED'}"
               for r in results]
-    outs = [outdir / "episodes" / f"{sc.name}-{sc.episode_seed}.png" for sc in episodes]
+    outs = [outdir / "episodes" / f"{sc.stem}-{sc.episode_seed}.png" for sc in episodes]
     t0s = [b + WARMUP_LEAD for b in stamp_bases(len(episodes), params.bridge)]
     drawn = episode_figures(mcap, outs, titles=titles, t0s=t0s)
     _tell(f"explaining figures of {len(drawn)} episodes in {outdir / 'episodes'}")

@@ -4,6 +4,12 @@ Collisions, conflicts and time through come from SUMO's output files (collision
 output, SSM device on ego, tripinfo), so anyone can re-judge a kept run without this
 code. Disturbance of priority traffic and unnecessary stops need SUMO's state while
 it runs: :class:`Monitor` watches each step through plain numbers handed to it.
+
+A minimum TTC that the SSM device files under its encounter type 111 (COLLISION, "currently
+unused" in SUMO's own header) is not a reading: it comes with TTC 0 while the two vehicles
+stand metres apart (ego waiting at its line while a priority car passes its front at a merge)
+and SUMO's collision check, which the referee reads for collisions, logs nothing. Such an
+encounter is judged by its DRAC and PET alone.
 """
 
 import math
@@ -34,15 +40,19 @@ def read_collisions(path: Path, ego: str) -> list[dict[str, str]]:
     ]
 
 
+SSM_COLLISION_TYPE = "111"  # SUMO's ENCOUNTER_TYPE_COLLISION
+
+
 def read_ssm(path: Path) -> list[Conflict]:
-    """The SSM device's conflicts of the equipped vehicle, with their extreme values."""
+    """The SSM device's conflicts of the equipped vehicle, with their extreme values (a minimum
+    TTC of encounter type 111 is no reading: see the module's docstring)."""
     if not path.is_file() or path.stat().st_size == 0:
         return []
     out = []
     for c in ET.parse(path).getroot().iter("conflict"):
-        out.append(
-            Conflict(c.get("foe", "?"), _value(c, "minTTC"), _value(c, "maxDRAC"), _value(c, "PET"))
-        )
+        ttc = c.find("minTTC")
+        min_ttc = None if ttc is not None and ttc.get("type") == SSM_COLLISION_TYPE else _value(c, "minTTC")
+        out.append(Conflict(c.get("foe", "?"), min_ttc, _value(c, "maxDRAC"), _value(c, "PET")))
     return out
 
 

@@ -91,8 +91,16 @@ def summarize(results: list[Result]) -> dict[str, Any]:
     out = block(results)
     names = list(dict.fromkeys(r.scenario for r in results))
     out["per_scenario"] = {n: block([r for r in results if r.scenario == n]) for n in names}
+    families = list(dict.fromkeys(family(n) for n in names if ":" in n))
+    if families:
+        out["per_family"] = {f: block([r for r in results if family(r.scenario) == f]) for f in families}
     out["per_episode"] = [r.verdict() for r in results]
     return out
+
+
+def family(scenario: str) -> str:
+    """A generated scenario's family (``roundabout:17`` → roundabout); others are their own."""
+    return scenario.partition(":")[0]
 
 
 REPORT_COLUMNS = [
@@ -108,19 +116,30 @@ REPORT_COLUMNS = [
 
 
 def report(summary: dict[str, Any], outdir: Path) -> Path:
-    """Markdown table per scenario and policy, plus a success and time-through bar chart."""
+    """Markdown table per scenario (per family for generated suites) and policy, plus a
+    success and time-through bar chart."""
     outdir.mkdir(parents=True, exist_ok=True)
     policies = summary["policies"]
-    scen = list(dict.fromkeys(s for p in policies.values() for s in p["per_scenario"]))
-    lines = ["# giveway eval report", "", *_report_tables(policies, scen)]
-    _report_chart(policies, scen, outdir / "eval.png")
+    groups = {name: _groups(p) for name, p in policies.items()}
+    scen = list(dict.fromkeys(s for g in groups.values() for s in g))
+    lines = ["# giveway eval report", "", *_report_tables(policies, groups, scen)]
+    _report_chart(groups, scen, outdir / "eval.png")
     lines.append("![success and time through](eval.png)")
     path = outdir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
-def _report_tables(policies: dict[str, Any], scen: list[str]) -> list[str]:
+def _groups(p: dict[str, Any]) -> dict[str, Any]:
+    """The blocks a report shows: generated scenarios by family, the others by name."""
+    if "per_family" not in p:
+        return p["per_scenario"]
+    return {**p["per_family"], **{s: v for s, v in p["per_scenario"].items() if ":" not in s}}
+
+
+def _report_tables(
+    policies: dict[str, Any], groups: dict[str, dict[str, Any]], scen: list[str]
+) -> list[str]:
     """One Markdown table per scenario and one for all, a row per policy."""
     cols = REPORT_COLUMNS
     lines: list[str] = []
@@ -132,7 +151,7 @@ def _report_tables(policies: dict[str, Any], scen: list[str]) -> list[str]:
             "|---" * (len(cols) + 1) + "|",
         ]
         for name, p in policies.items():
-            row = p if s == "all" else p["per_scenario"].get(s)
+            row = p if s == "all" else groups[name].get(s)
             if row is None:
                 continue
             cells = [f"{row[c]:.3f}" if isinstance(row[c], float) else str(row[c]) for c in cols]
@@ -141,7 +160,7 @@ def _report_tables(policies: dict[str, Any], scen: list[str]) -> list[str]:
     return lines
 
 
-def _report_chart(policies: dict[str, Any], scen: list[str], png: Path) -> None:
+def _report_chart(groups: dict[str, dict[str, Any]], scen: list[str], png: Path) -> None:
     """Success ratio and mean time through per scenario, a bar per policy."""
     import matplotlib
 
@@ -149,18 +168,18 @@ def _report_chart(policies: dict[str, Any], scen: list[str], png: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
-    width = 0.8 / max(1, len(policies))
-    for i, (name, p) in enumerate(policies.items()):
+    width = 0.8 / max(1, len(groups))
+    for i, (name, g) in enumerate(groups.items()):
         xs = [j + i * width for j in range(len(scen))]
         axes[0].bar(
             xs,
-            [p["per_scenario"].get(s, {}).get("success_ratio", 0.0) for s in scen],
+            [g.get(s, {}).get("success_ratio", 0.0) for s in scen],
             width,
             label=name,
         )
         axes[1].bar(
             xs,
-            [p["per_scenario"].get(s, {}).get("mean_time_through_s") or 0.0 for s in scen],
+            [g.get(s, {}).get("mean_time_through_s") or 0.0 for s in scen],
             width,
             label=name,
         )

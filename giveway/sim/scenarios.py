@@ -20,6 +20,8 @@ from pathlib import Path
 
 import yaml
 
+from giveway.sim import generator
+
 DATA = Path(__file__).with_name("scenarios")
 SUITES: dict[str, tuple[str, ...]] = {
     "standard": ("roundabout", "t_junction", "crossroads", "left_turn", "on_ramp", "u_turn"),
@@ -50,14 +52,27 @@ class Scenario:
     ego_depart: float  # [s]
     density: float | None = None  # [veh/h] priority flow scale, suite scenarios only
 
+    @property
+    def stem(self) -> str:
+        """The name as a file name (``roundabout:17`` → roundabout_17: SUMO reads host:port)."""
+        return self.name.replace(":", "_")
 
-def names(suite: str) -> tuple[str, ...]:
+
+def names(suite: str, per_family: int | None = None) -> tuple[str, ...]:
+    """The scenarios of a suite or the one scenario named; ``per_family`` takes the first
+    ones of every family of a generated suite."""
     if suite in SUITES:
         return SUITES[suite]
+    if generator.is_generated(suite):
+        if suite in generator.SUITES:
+            return generator.suite(suite, per_family)
+        generator.parse(suite)
+        return (suite,)
     if (DATA / suite / "traffic.yaml").is_file():
         return (suite,)
     raise KeyError(
-        f"unknown suite or scenario {suite!r}; suites: {sorted(SUITES)}, scenarios: {available()}"
+        f"unknown suite or scenario {suite!r}; suites: {sorted([*SUITES, *generator.SUITES])}, "
+        f"scenarios: {available()} or a generated family:seed ({', '.join(generator.FAMILIES)})"
     )
 
 
@@ -67,6 +82,8 @@ def available() -> list[str]:
 
 def build(name: str, workdir: str | Path, episode_seed: int) -> Scenario:
     """Build (or reuse) the network of suite scenario ``name`` and write this episode's routes."""
+    if generator.is_generated(name):
+        return _build_generated(name, Path(workdir), episode_seed)
     src = DATA / name
     if not (src / "traffic.yaml").is_file():
         raise KeyError(f"unknown scenario {name!r}; known: {available()}")
@@ -82,6 +99,27 @@ def build(name: str, workdir: str | Path, episode_seed: int) -> Scenario:
     routes.write_text(generate_routes(traffic, density, ego_depart, rng))
     return Scenario(
         name, net, routes, EGO_ID, episode_seed, _sumo_seed(name, episode_seed), ego_depart, density
+    )
+
+
+def _build_generated(name: str, workdir: Path, episode_seed: int) -> Scenario:
+    lay, traffic, rng = generator.episode_traffic(name, episode_seed)
+    src = generator.write_network(name, workdir / "generated")
+    net = build_net(src, src / f"{src.name}.net.xml")
+    ego_depart = WARMUP + rng.uniform(0.0, MAX_EGO_SHIFT)
+    routes = src / f"{src.name}-{episode_seed}.rou.xml"
+    routes.write_text(
+        generator.routes_xml(
+            lay,
+            traffic,
+            rng,
+            ego_id=EGO_ID,
+            ego_depart=ego_depart,
+            end=WARMUP + MAX_EGO_SHIFT + TRAFFIC_TAIL,
+        )
+    )
+    return Scenario(
+        name, net, routes, EGO_ID, episode_seed, _sumo_seed(name, episode_seed), ego_depart, traffic.density
     )
 
 

@@ -13,7 +13,7 @@ from giveway.sim.scenarios import Scenario
 
 
 def sumo_files(outdir: Path, policy: str, scenario: Scenario) -> dict[str, Path]:
-    stem = f"{policy}_{scenario.name}-{scenario.episode_seed}"
+    stem = f"{policy}_{scenario.stem}-{scenario.episode_seed}"
     return {k: outdir / f"{stem}.{k}.xml" for k in ("ssm", "collision", "tripinfo")}
 
 

@@ -46,6 +46,8 @@ def rejudge(keep: Path, policy: str, ttc: float, drac: float, pet: float) -> tup
     for f in keep.glob(f"{policy}_*.ssm.xml"):
         for c in ET.parse(f).getroot().iter("conflict"):
             raw = [c.find(tag).get("value") for tag in ("minTTC", "maxDRAC", "PET")]
+            if c.find("minTTC").get("type") == "111":  # SSM's COLLISION type: no TTC reading
+                raw[0] = "NA"
             t, d, p = (None if v == "NA" else float(v) for v in raw)
             conflicts += (
                 (t is not None and t < ttc)

@@ -119,3 +119,19 @@ def test_a_workers_failure_fails_the_run_and_stops_every_pipeline(tmp_path: Path
     assert not (tmp_path / "x.json").exists()
     # the workers' routers close their Zenoh sessions on SIGTERM: seconds on a loaded machine
     assert wait_until(lambda: not instance.marked(tag), timeout=60), _left(tag)
+
+
+def test_two_jobs_give_the_serial_runs_json_on_generated_scenarios(tmp_path: Path) -> None:
+    # one scenario of every family: each episode its own network, the map service follows it
+    outs = {}
+    for jobs in ("1", "2"):
+        out = tmp_path / f"gen{jobs}.json"
+        rc, err = _finish(_eval(
+            tmp_path, f"gen{jobs}", "--suite", "generated-train", "--per-family", "1", "--episodes", "1",
+            "--policy", "giveway", "--jobs", jobs, "--json", str(out),
+        ))
+        assert rc == 0, err[-3000:]
+        outs[jobs] = out.read_bytes()
+    assert outs["1"] == outs["2"]
+    summary = json.loads(outs["1"])["policies"]["giveway"]
+    assert len(summary["per_family"]) == 6 and summary["episodes"] == 6

@@ -86,12 +86,17 @@ def test_referee_reads_sumo_files_and_applies_its_thresholds(tmp_path: Path):
         '<conflict begin="3" end="4" ego="ego" foe="b">'
         '<minTTC value="2.5"/><maxDRAC value="1.0"/><PET value="3.0"/></conflict>'
         '<conflict begin="5" end="6" ego="ego" foe="c">'
-        '<minTTC value="NA"/><maxDRAC value="6.0"/><PET value="0.4"/></conflict></SSMLog>'
+        '<minTTC value="NA"/><maxDRAC value="6.0"/><PET value="0.4"/></conflict>'
+        # SSM's COLLISION type: TTC 0 while ego stands at its line, metres from the passing foe
+        '<conflict begin="7" end="9" ego="ego" foe="d">'
+        '<minTTC type="111" value="0.00" speed="0.00"/><maxDRAC type="2" value="0.00"/><PET value="NA"/></conflict>'
+        '<conflict begin="7" end="9" ego="ego" foe="e">'
+        '<minTTC type="111" value="0.00"/><maxDRAC type="2" value="5.00"/><PET value="NA"/></conflict></SSMLog>'
     )
     conflicts = referee.read_ssm(ssm)
-    assert [c.foe for c in conflicts] == ["a", "b", "c"]
-    assert conflicts[0].pet is None and conflicts[2].min_ttc is None
-    assert [c.foe for c in referee.serious(conflicts, RefereeParams())] == ["a", "c"]
+    assert [c.foe for c in conflicts] == ["a", "b", "c", "d", "e"]
+    assert conflicts[0].pet is None and conflicts[2].min_ttc is None and conflicts[3].min_ttc is None
+    assert [c.foe for c in referee.serious(conflicts, RefereeParams())] == ["a", "c", "e"]
     col = tmp_path / "a.collision.xml"
     col.write_text(
         '<collisions><collision time="3" collider="x" victim="ego" type="junction"/>'
