@@ -6,10 +6,11 @@
 # vehicle: ego's capabilities in the closed loop, given as `--set vehicle.KEY=VALUE` to every
 # service that plans with them (giveway/runtime/vehicle.yaml has the defaults). Those defaults
 # suit a 30 km/h yield area and no v1 stream carries lane limits to the FSM; the scenarios are
-# 50 km/h (and faster) roads, and the bridge caps ego at each lane's limit, so in the closed
-# loop ego cruises at the urban limit with a brisker acceleration (ISO 15622's 2 m/s², below
-# the ego vehicle type's 2.6), as SUMO's own driver does; the decider's model of ego's time
-# costs gets the same figures.
+# 50 km/h urban roads up to 130 km/h on-ramps, and the bridge caps ego at each lane's limit
+# (the decider's timing takes each lane's limit too), so in the closed loop ego may cruise up to
+# the fastest road's limit, with a brisker acceleration (ISO 15622's 2 m/s², below the ego
+# vehicle type's 2.6), as SUMO's own driver does; the decider's model of ego's time costs gets
+# the same figures.
 #
 # In the closed loop the EgoState of every step does come, so the decider and the FSM wait
 # for it as long as it takes (up to 1 s, not 0.1 s): on an overloaded machine (two
@@ -30,7 +31,7 @@ watchdogs:
   fsm: [decision_timeout, ego_timeout]
   decider: [prediction_timeout]
 vehicle:
-  max_speed: 13.89   # [m/s]
+  max_speed: 36.11   # [m/s] 130 km/h; each lane's own limit caps it
   max_accel: 2.0     # [m/s²]
 services:
   fsm:

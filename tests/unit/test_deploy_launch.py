@@ -45,7 +45,7 @@ def test_up_runs_episodes_with_the_settings_eval_uses(tmp_path: Path, service: s
         eval_flags = [f for f in _flags(list(pipeline_settings([]).get(service, ()))) if not f.startswith(WATCHDOGS)]
         assert _flags(argv) == eval_flags
         if service == "fsm":
-            assert "vehicle.max_speed=13.89" in _flags(argv)
+            assert "vehicle.max_speed=36.11" in _flags(argv)
         assert not any(f.startswith(WATCHDOGS) for f in _flags(argv))
     finally:
         launch.supervisor.stop()
@@ -59,7 +59,7 @@ def test_up_without_episodes_keeps_the_defaults_and_real_time_keeps_the_watchdog
     try:
         assert _flags(plain._service_argv("fsm")) == []
         flags = _flags(realtime._service_argv("fsm"))
-        assert "vehicle.max_speed=13.89" in flags
+        assert "vehicle.max_speed=36.11" in flags
         assert not any(f.startswith(("decision_timeout=", "ego_timeout=")) for f in flags)
     finally:
         plain.supervisor.stop()
