@@ -21,7 +21,7 @@ from giveway.sim.runner import report, run_policy, summarize
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group()
     src.add_argument(
-        "--suite", default=None, help="suite or single scenario name (default: standard)"
+        "--suite", default=None, help="suite or scenario name, or several comma-separated (default: standard)"
     )
     src.add_argument("--net", help="your SUMO .net.xml (with --routes and --ego)")
     parser.add_argument("--routes", help="routes file defining the traffic and the ego vehicle")

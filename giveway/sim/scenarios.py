@@ -59,8 +59,10 @@ class Scenario:
 
 
 def names(suite: str, per_family: int | None = None) -> tuple[str, ...]:
-    """The scenarios of a suite or the one scenario named; ``per_family`` takes the first
-    ones of every family of a generated suite."""
+    """The scenarios of a suite or the one scenario named (several, comma-separated, in turn);
+    ``per_family`` takes the first ones of every family of a generated suite."""
+    if "," in suite:
+        return tuple(n for part in suite.split(",") if part.strip() for n in names(part.strip(), per_family))
     if suite in SUITES:
         return SUITES[suite]
     if generator.is_generated(suite):

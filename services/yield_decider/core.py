@@ -11,9 +11,20 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-from giveway.schemas.v1 import AgentVerdict, EgoState, FailSafe, Lane, Leader, NoYieldArea, StopLines, Yield, YieldDecision
+from giveway.schemas.v1 import (
+    AgentVerdict,
+    Clear,
+    EgoState,
+    FailSafe,
+    Lane,
+    Leader,
+    NoYieldArea,
+    StopLines,
+    Yield,
+    YieldDecision,
+)
 from giveway.schemas.v2 import PredictedObject, PredictedObjects
-from giveway.services.yield_decider import arrival, vectorised
+from giveway.services.yield_decider import arrival, horizon, vectorised
 from giveway.services.yield_decider.agent_paths import Path, agent_paths
 from giveway.services.yield_decider.area import Area, find_area
 from giveway.services.yield_decider.evaluator import (
@@ -108,7 +119,46 @@ def decide_with(
     variant, state = choose(area=area, agents=agents, objects=objects, ego=ego, state=state, params=params, now=now)
     if turns is not None and isinstance(variant, Yield) and not variant.held:
         variant = variant.model_copy(update={"reason": (variant.reason + arrival.note(turns, variant.yield_to))[:500]})
+    if isinstance(variant, Clear):
+        variant, state = _edge_of_perception(
+            variant, area=area, view=view, ego=ego, lanes=lanes, frame=frame, state=state, params=params, now=now
+        )
     return _wrap(preds, variant, leader), state
+
+
+def _edge_of_perception(
+    variant: Clear,
+    *,
+    area: Area,
+    view,
+    ego: EgoState,
+    lanes: dict[str, Lane],
+    frame: RouteFrame,
+    state: DeciderState,
+    params: DeciderParams,
+    now: float,
+) -> tuple[Clear | Yield, DeciderState]:
+    """A Clear becomes a Yield when a vehicle just beyond perception could come too soon
+    (``horizon``); the hold then runs from now, as after a seen collider."""
+    edges = horizon.edge_vehicles(
+        area=area, view=view, ego=ego, lanes=lanes, route_lanes=frozenset(frame.lane_ids),
+        params=params, s_index=frame.s,
+    )
+    binding = [e for e in edges if e.binding]
+    if not binding:
+        return variant, state
+    assert params.perception_range is not None
+    out = Yield(
+        stop_line=variant.stop_line,
+        stop_line_kind=variant.stop_line_kind,
+        distance_to_stop_line=variant.distance_to_stop_line,
+        agents=variant.agents,
+        yield_to=[],
+        min_ttc=None,
+        held=False,
+        reason=horizon.reason(binding, params.perception_range)[:500],
+    )
+    return out, replace(state, last_kind="yield", last_collision=now, yield_to=())
 
 
 def _all_way_stop(

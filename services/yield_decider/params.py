@@ -338,6 +338,19 @@ class DeciderParams(YamlParams):
             " its front before the line"
         ),
     )
+    perception_range: float | None = Field(
+        gt=0.0,
+        le=2000.0,
+        description=(
+            "[m] how far ego's perception sees: a priority vehicle could be unseen just beyond it on"
+            " every priority lane of ego's line (null: off)"
+        ),
+    )
+    edge_speed_factor: float = Field(
+        gt=0.0,
+        le=2.0,
+        description="[-] such an unseen vehicle drives at the lanes' speed limit times this",
+    )
     right_of_way_check: bool = Field(
         description="[-] cross-check VOIs against StopLine.right_of_way_lanes (reported in the reason)",
     )

@@ -47,6 +47,8 @@ arrival_speed: 1.0                 # [m/s]
 arrival_tie: 1.0                   # [s]
 turn_wait_limit: 8.0               # [s]
 stop_expected_deceleration: 3.0    # [m/s²]
+perception_range: null             # [m] null: the edge of perception is not checked
+edge_speed_factor: 1.1             # [-]
 right_of_way_check: true
 max_ego_age: 0.5                   # [s]
 ego_sync_timeout: 0.1              # [s]

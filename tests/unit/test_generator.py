@@ -77,6 +77,7 @@ def test_train_and_test_never_share_a_scenario_and_families_have_equal_shares():
         assert len(set(counts.values())) == 1, counts
     assert scenarios.names("generated-test", 2)[:6] == tuple(f"{f}:{generator.TEST_SEEDS}" for f in generator.FAMILIES)
     assert len(scenarios.names("generated-test", 2)) == 12
+    assert scenarios.names("on_ramp:3, roundabout,u_turn:7") == ("on_ramp:3", "roundabout", "u_turn:7")
 
 
 @pytest.mark.parametrize("bad", ["moon:1", "roundabout:", "roundabout:x", "roundabout:-1"])
