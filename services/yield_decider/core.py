@@ -140,10 +140,7 @@ def _edge_of_perception(
 ) -> tuple[Clear | Yield, DeciderState]:
     """A Clear becomes a Yield when a vehicle just beyond perception could come too soon
     (``horizon``); the hold then runs from now, as after a seen collider."""
-    edges = horizon.edge_vehicles(
-        area=area, view=view, ego=ego, lanes=lanes, route_lanes=frozenset(frame.lane_ids),
-        params=params, s_index=frame.s,
-    )
+    edges = horizon.edge_vehicles(area=area, view=view, ego=ego, lanes=lanes, frame=frame, params=params)
     binding = [e for e in edges if e.binding]
     if not binding:
         return variant, state

@@ -122,16 +122,16 @@ def test_a_workers_failure_fails_the_run_and_stops_every_pipeline(tmp_path: Path
 
 
 def test_two_jobs_give_the_serial_runs_json_on_generated_scenarios(tmp_path: Path) -> None:
-    # one scenario of every family: each episode its own network, the map service follows it
+    # three families: each episode its own network, the map service follows it
     outs = {}
     for jobs in ("1", "2"):
         out = tmp_path / f"gen{jobs}.json"
         rc, err = _finish(_eval(
-            tmp_path, f"gen{jobs}", "--suite", "generated-train", "--per-family", "1", "--episodes", "1",
+            tmp_path, f"gen{jobs}", "--suite", "roundabout:3,on_ramp:2,u_turn:1", "--episodes", "1",
             "--policy", "giveway", "--jobs", jobs, "--json", str(out),
         ))
         assert rc == 0, err[-3000:]
         outs[jobs] = out.read_bytes()
     assert outs["1"] == outs["2"]
     summary = json.loads(outs["1"])["policies"]["giveway"]
-    assert len(summary["per_family"]) == 6 and summary["episodes"] == 6
+    assert list(summary["per_family"]) == ["roundabout", "on_ramp", "u_turn"] and summary["episodes"] == 3

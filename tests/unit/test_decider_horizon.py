@@ -45,7 +45,7 @@ def test_a_vehicle_unseen_beyond_a_short_range_keeps_ego_waiting_and_says_so():
     assert decision.kind == "yield" and decision.yield_to == [] and not decision.held
     assert "edge of perception (100 m)" in decision.reason and "priority lane m1" in decision.reason
     # ego at x = -6: the range ends 106 m up the road, 2.9 s away at 1.1 x 33.3 m/s
-    assert "in 2.9 s at 36.6 m/s" in decision.reason
+    assert "could reach ego's path in 2.9 s at 36.6 m/s" in decision.reason and "after ego merges" in decision.reason
     assert state.last_kind == "yield" and state.last_collision == scenes.STAMP  # the hold runs from now
 
 

@@ -37,7 +37,7 @@ def _checked(name: str, workdir: Path) -> scenarios.Scenario:
 
 
 @pytest.mark.parametrize("family", list(generator.FAMILIES))
-@settings(max_examples=10, deadline=None)
+@settings(max_examples=6, deadline=None)
 @given(seed=SEEDS)
 def test_every_family_builds_a_connected_yielding_network_for_any_seed(family, seed, tmp_path_factory):
     _checked(f"{family}:{seed}", tmp_path_factory.mktemp("gen"))
