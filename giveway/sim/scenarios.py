@@ -2,8 +2,9 @@
 
 The suite ``standard`` holds the six give-way areas checked in under
 ``giveway/sim/scenarios/<name>/`` as netconvert node/edge(/connection) files plus a
-``traffic.yaml`` for the seeded generator. A user's own network goes through
-:func:`from_files` and is handled exactly like a suite scenario.
+``traffic.yaml`` for the seeded generator. Generated give-way areas (``roundabout:17``, suites
+``generated-train`` and ``generated-test``) come from :mod:`giveway.sim.generator`. A user's own
+network goes through :func:`from_files` and is handled exactly like a suite scenario.
 
 (This module sits beside the data folder of the same name: a module file wins over a
 folder without ``__init__.py``, so ``giveway.sim.scenarios`` is this module.)
