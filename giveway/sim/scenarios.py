@@ -22,6 +22,7 @@ from pathlib import Path
 import yaml
 
 from giveway.sim import generator
+from giveway.sim.generator.traffic import departures
 
 DATA = Path(__file__).with_name("scenarios")
 SUITES: dict[str, tuple[str, ...]] = {
@@ -31,7 +32,6 @@ EGO_ID = "ego"
 MAX_EGO_SHIFT = 60.0  # [s] seeded shift of ego's departure
 WARMUP = 20.0  # [s] before ego's earliest departure, so priority streams reach the junction
 TRAFFIC_TAIL = 150.0  # [s] of traffic after ego's latest departure
-MIN_HEADWAY = 1.5  # [s] between generated departures of one stream
 
 VTYPES = (
     # id, vClass, length [m], width [m], accel [m/s²], decel [m/s²], sigma, share of the traffic
@@ -107,7 +107,7 @@ def build(name: str, workdir: str | Path, episode_seed: int) -> Scenario:
 
 def _build_generated(name: str, workdir: Path, episode_seed: int) -> Scenario:
     lay, traffic, rng = generator.episode_traffic(name, episode_seed)
-    src = generator.write_network(name, workdir / "generated")
+    src = generator.write_network(name, lay, workdir / "generated")
     net = build_net(src, src / f"{src.name}.net.xml")
     ego_depart = WARMUP + rng.uniform(0.0, MAX_EGO_SHIFT)
     routes = src / f"{src.name}-{episode_seed}.rou.xml"
@@ -172,8 +172,7 @@ def generate_routes(traffic: dict, density: float, ego_depart: float, rng: rando
             continue
         lane = stream.get("lane", "best")
         route = " ".join(stream["edges"])
-        t, n = rng.expovariate(rate), 0
-        while t < end:
+        for n, t in enumerate(departures(rate, end, rng)):
             vtype = rng.choices(VTYPES, weights=shares)[0][0]
             vehicles.append(
                 (
@@ -182,8 +181,6 @@ def generate_routes(traffic: dict, density: float, ego_depart: float, rng: rando
                     f'departSpeed="max"><route edges="{route}"/></vehicle>',
                 )
             )
-            n += 1
-            t += max(MIN_HEADWAY, rng.expovariate(rate))
     ego = traffic["ego"]
     vehicles.append(
         (

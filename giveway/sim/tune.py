@@ -20,6 +20,7 @@ from typing import Any
 import yaml
 
 from giveway.sim import generator, scenarios
+from giveway.sim.closed_loop import MODELS
 from giveway.sim.runner import family
 
 SPACE = Path(__file__).with_name("tune.yaml")
@@ -44,7 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--space", default=str(SPACE), help=f"the search space YAML (default {SPACE.name})")
     parser.add_argument("--storage", help="Optuna storage URL (e.g. sqlite:///tune.db) to resume a study")
     parser.add_argument("--sampler-seed", type=int, default=0, help="the TPE sampler's seed (default 0)")
-    parser.add_argument("--out", required=True, metavar="DIR", help="writes tuned.yaml, decider.yaml, fsm.yaml, trials.json")
+    parser.add_argument(
+        "--out", required=True, metavar="DIR", help="writes tuned.yaml, decider.yaml, fsm.yaml, trials.json"
+    )
     parser.add_argument("--workdir", help="networks, routes and each trial's JSON (default DIR/work)")
 
 
@@ -104,8 +107,8 @@ def load_space(path: Path) -> list[Range]:
     data = yaml.safe_load(path.read_text()) or {}
     ranges = []
     for service, params in (data.get("parameters") or {}).items():
-        if service not in ("prediction", "decider", "fsm"):
-            raise ValueError(f"{path}: unknown service {service!r} (prediction, decider, fsm)")
+        if service not in MODELS:
+            raise ValueError(f"{path}: unknown service {service!r} ({', '.join(MODELS)})")
         for name, r in params.items():
             low, high = float(r["low"]), float(r["high"])
             if not low < high:
@@ -187,21 +190,10 @@ def _write_trials(path: Path, trials: list) -> None:
 def _default(r: Range) -> float:
     from giveway.runtime.params import load_params
 
-    model = _model(r.service)
-    value = float(getattr(load_params(model), r.name))
+    value = float(getattr(load_params(MODELS[r.service]), r.name))
     if not r.low <= value <= r.high:
         raise ValueError(f"{r.service}.{r.name}: its default {value} is outside [{r.low}, {r.high}]")
     return value
-
-
-def _model(service: str):
-    if service == "decider":
-        from giveway.services.yield_decider.params import DeciderParams as M
-    elif service == "fsm":
-        from giveway.services.fsm.params import FsmParams as M
-    else:
-        from giveway.services.prediction.params import PredictionParams as M
-    return M
 
 
 def _eval(args: argparse.Namespace, work: Path, policy: str, tag: str, params: dict | None) -> dict | None:

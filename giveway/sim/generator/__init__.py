@@ -76,11 +76,12 @@ def episode_traffic(name: str, episode_seed: int) -> tuple[Layout, Traffic, rand
     return lay, draw(lay, rng), rng
 
 
-def write_network(name: str, folder: Path) -> Path:
-    """The layout's netconvert input files in ``folder``/<family>_<seed>/; returns that folder."""
+def write_network(name: str, lay: Layout, folder: Path) -> Path:
+    """``name``'s layout ``lay`` as netconvert input files in ``folder``/<family>_<seed>/;
+    returns that folder."""
     n = parse(name)
     src = folder / f"{n.family}_{n.seed}"
-    layout(name).write(src, src.name)
+    lay.write(src, src.name)
     return src
 
 

@@ -2,6 +2,7 @@
 drivers' imperfection drawn from the episode's seed, written as a SUMO routes file."""
 
 import random
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from giveway.sim.generator.layout import Layout
@@ -30,6 +31,15 @@ class Traffic:
     sigma: float  # [-] SUMO's driver imperfection
     impatience: float  # [-] SUMO's readiness to force its way after waiting
     speed_factor: tuple[float, float]  # (mean, deviation) of the drivers' speed factor
+
+
+def departures(rate: float, end: float, rng: random.Random) -> Iterator[float]:
+    """[s] Poisson departures of one stream at ``rate`` [veh/s] until ``end``, at least
+    ``MIN_HEADWAY`` apart; lazily, so a caller's own draws between them keep their order."""
+    t = rng.expovariate(rate)
+    while t < end:
+        yield t
+        t += max(MIN_HEADWAY, rng.expovariate(rate))
 
 
 def draw(layout: Layout, rng: random.Random) -> Traffic:
@@ -63,8 +73,7 @@ def routes_xml(
         if rate <= 0.0:
             continue
         route = " ".join(stream.edges)
-        t, n = rng.expovariate(rate), 0
-        while t < end:
+        for n, t in enumerate(departures(rate, end, rng)):
             vtype = rng.choices(ids, weights=traffic.mix)[0]
             vehicles.append(
                 (
@@ -73,8 +82,6 @@ def routes_xml(
                     f'departSpeed="max"><route edges="{route}"/></vehicle>',
                 )
             )
-            n += 1
-            t += max(MIN_HEADWAY, rng.expovariate(rate))
     vehicles.append(
         (
             ego_depart,
