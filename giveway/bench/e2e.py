@@ -92,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
                 # per process per ObjectList: comparable across runs when the VM is loaded
                 "cpu_ms_per_cycle": pipe.cpu_ms_per_cycle,
                 "switches_per_cycle": pipe.switches_per_cycle,
+                # the same for each floor relay, named as the stage it stands for
+                "floor_cpu_ms_per_cycle": floor.cpu_ms_per_cycle,
+                "floor_switches_per_cycle": floor.switches_per_cycle,
                 "machine": stalls.summary(),
             }
             for service, peak in pipe.peak_rss.items():
@@ -196,6 +199,10 @@ def print_table(result: dict, console: Console) -> None:
         cpu, switches = row.get("cpu_ms_per_cycle", {}), row.get("switches_per_cycle", {})
         console.print(f"{n} agents, per ObjectList, CPU ms (context switches): "
                       + ", ".join(f"{s} {cpu[s]:.1f} ({switches.get(s, 0):.0f})" for s in cpu))
+        fcpu, fswitches = row.get("floor_cpu_ms_per_cycle", {}), row.get("floor_switches_per_cycle", {})
+        if fcpu:
+            console.print(f"{n} agents, per message, floor relay CPU ms (context switches): "
+                          + ", ".join(f"{s} {fcpu[s]:.1f} ({fswitches.get(s, 0):.0f})" for s in fcpu))
     console.print("peak RSS [MB]: " + ", ".join(f"{s} {v:.0f}" for s, v in result["rss_mb"].items()))
 
 

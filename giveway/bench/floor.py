@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
+from giveway.bench.pipeline import process_work
 from giveway.launcher import processes
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace
@@ -31,6 +32,10 @@ class FloorResult:
     sent: int
     # [ms] per relay, as the pipeline's stages (giveway.bench.pipeline.STAGES): its input hop to its output hop
     stage_ms: dict[str, list[float]] = field(default_factory=dict)
+    # per relay (named as the stage it stands for), over the timed probes: CPU ms and context
+    # switches per message, what the transport alone costs a process on this machine
+    cpu_ms_per_cycle: dict[str, float] = field(default_factory=dict)
+    switches_per_cycle: dict[str, float] = field(default_factory=dict)
 
     @property
     def dropped(self) -> int:
@@ -73,7 +78,7 @@ class _Probes:
                 self.seen_at[0][probe] = start
                 self.seen_at[-1][probe] = arrived
 
-    def result(self, count: int) -> FloorResult:
+    def result(self, count: int, work: dict[str, tuple[float, int]] | None = None) -> FloorResult:
         seen_at = self.seen_at
         with self.lock:
             stages = {
@@ -81,7 +86,12 @@ class _Probes:
                        if p in seen_at[i] and p in seen_at[i + 1]]
                 for i, name in enumerate(STAGE_NAMES)
             }
-            return FloorResult(latencies_ms=list(self.latencies), sent=count, stage_ms=stages)
+        work = work or {}
+        return FloorResult(
+            latencies_ms=list(self.latencies), sent=count, stage_ms=stages,
+            cpu_ms_per_cycle={name: cpu * 1e3 / max(count, 1) for name, (cpu, _) in work.items()},
+            switches_per_cycle={name: switches / max(count, 1) for name, (_, switches) in work.items()},
+        )
 
 
 def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float, vehicle: str = "floor") -> FloorResult:
@@ -112,6 +122,7 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
         _warm_up(publisher, filler, probes.sent_at, probes.lock)
         period = 1.0 / rate
         count = int(seconds * rate)
+        at_start = [process_work(r.pid) for r in relays]
         next_at = time.perf_counter()
         for probe in range(count):
             with probes.lock:
@@ -120,7 +131,12 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
             next_at += period
             time.sleep(max(0.0, next_at - time.perf_counter()))
         time.sleep(0.5)
-        return probes.result(count)
+        work = {
+            name: (cpu - cpu0, switches - switches0)
+            for name, r, (cpu0, switches0) in zip(STAGE_NAMES, relays, at_start, strict=True)
+            for cpu, switches in [process_work(r.pid)]
+        }
+        return probes.result(count, work)
     finally:
         session.close()
         processes.stop(relays)

@@ -79,6 +79,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "the serial run's (default 1: one pipeline, episodes one after the other)",
     )
     parser.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run the --jobs workers as actors of the Ray cluster at ADDRESS (ray.init's address:"
+        " auto, ray://HOST:10001, HOST:6379) or of a Ray instance started for the run ('local');"
+        " extra 'ray'; every node needs giveway and SUMO. The JSON is the serial run's",
+    )
+    parser.add_argument(
         "--record",
         metavar="FILE",
         action="append",
@@ -202,8 +209,9 @@ def _run_policies(policies, episodes, *, params, outdir, workdir, args, settings
                     decisions_path=args.decisions or next(iter(jsonl_paths(args.record)), None),
                     mcap=_mcaps(args) if policy == "giveway" else [],
                     jobs=args.jobs,
+                    ray=args.ray,
                 )
-            except RuntimeError as exc:
+            except (RuntimeError, FileNotFoundError) as exc:
                 progress.stop()
                 print(f"giveway eval: policy {policy}: {exc}", file=sys.stderr)
                 return None
@@ -271,7 +279,16 @@ class DecisionLog:
 
 
 def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1,
-             mcap=()):
+             mcap=(), ray=None):
+    if ray is not None:
+        if mcap:
+            raise RuntimeError("--record FILE.mcap records the one pipeline of a run without --ray")
+        from giveway.sim.ray_workers import run_on_ray
+
+        return run_on_ray(
+            ray, policy, episodes, jobs, params=params, outdir=outdir, workdir=workdir, noise=noise,
+            settings=settings, done=done, decisions_path=decisions_path,
+        )
     if jobs > 1:
         if mcap:
             raise RuntimeError("--record FILE.mcap records the one pipeline of --jobs 1")

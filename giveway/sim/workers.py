@@ -16,6 +16,7 @@ Stopping: a worker ignores Ctrl-C (the parent decides), stops its pipeline on SI
 both it and its pipeline's processes get SIGTERM from the kernel when their parent dies.
 """
 
+import contextlib
 import multiprocessing as mp
 import os
 import queue
@@ -168,16 +169,19 @@ def work(k: int, parent: int, job: Job, tasks: Any, answers: Any) -> None:
     signal.signal(signal.SIGINT, lambda *_: None)
     signal.signal(signal.SIGTERM, _stop_once)
     processes.exit_with_parent(parent)
+    log = None
+    if job.decisions and job.policy == "giveway":
+        from giveway.sim.eval import DecisionLog
+
+        (job.workdir / "decisions").mkdir(parents=True, exist_ok=True)
+        log = DecisionLog(job.workdir / "decisions" / f"job{k}.jsonl")
+    runner = EpisodeRunner(k, job, log=log)
     try:
-        if job.policy == "giveway":
-            _work_pipeline(k, job, tasks, answers)
-        else:
+        try:
             for i in _indices(tasks):
-                [result] = run_policy(
-                    job.policy, [job.episodes[i]], job.params, job.outdir,
-                    noise=job.noise, stamp_offset=job.bases[i],
-                )
-                answers.put(("result", i, result))
+                answers.put(("result", i, runner.run(i)))
+        finally:
+            runner.close()  # the pipeline stops before an error is told (the parent then stops all)
     except Exception as exc:
         message = str(exc) if isinstance(exc, RuntimeError) else traceback.format_exc()
         answers.put(("error", k, message))
@@ -188,34 +192,53 @@ def _indices(tasks: Any) -> Iterator[int]:
         yield i
 
 
-def _work_pipeline(k: int, job: Job, tasks: Any, answers: Any) -> None:
-    """The giveway policy: this worker's own pipeline, started on its first episode's
-    network as the serial run starts its one, kept across its episodes."""
-    from giveway.sim.eval import DecisionLog
-    from giveway.sim.pipeline import PipelineLink
-    from giveway.sim.stack import Stack
+class EpisodeRunner:
+    """Worker ``k``'s episodes of ``job``, one at a time, in increasing index order. For the
+    giveway policy a pipeline of its own (in worker ``k``'s key space), started on its first
+    episode's network as the serial run starts its one and kept across its episodes; its
+    decisions go to ``log`` (``started``, called per decision, ``close``)."""
 
-    log = None
-    if job.decisions:
-        (job.workdir / "decisions").mkdir(parents=True, exist_ok=True)
-        log = DecisionLog(job.workdir / "decisions" / f"job{k}.jsonl")
-    vehicle = vehicle_name(k)
-    link = None
-    with Stack(job.workdir / "logs" / f"job{k}", vehicle=vehicle, settings=job.settings, die_with_parent=True) as stack:
+    def __init__(self, k: int, job: Job, *, log: Any = None) -> None:
+        self.k, self.job, self.log = k, job, log
+        self._resources = contextlib.ExitStack()
+        self._stack: Any = None
+        self._link: Any = None
+
+    def run(self, i: int, episode: Scenario | None = None) -> Result:
+        """Episode ``i`` of the job (``episode``: the same episode's files where this process
+        finds them, if not where the job names them) at the serial run's pipeline time."""
+        job = self.job
+        sc = episode or job.episodes[i]
+        if job.policy != "giveway":
+            [result] = run_policy(job.policy, [sc], job.params, job.outdir, noise=job.noise, stamp_offset=job.bases[i])
+            return result
+        if self._link is None:
+            self._start(sc)
+        [result] = run_policy(
+            "giveway", [sc], job.params, job.outdir, stack=self._stack, link=self._link,
+            noise=job.noise, stamp_offset=job.bases[i],
+            on_start=self.log.started if self.log is not None else None,
+        )
+        return result
+
+    def _start(self, sc: Scenario) -> None:
+        from giveway.sim.pipeline import PipelineLink
+        from giveway.sim.stack import Stack
+
+        vehicle = vehicle_name(self.k)
+        logs = self.job.workdir / "logs" / f"job{self.k}"
+        stack = self._resources.enter_context(
+            Stack(logs, vehicle=vehicle, settings=self.job.settings, die_with_parent=True)
+        )
+        stack.start(sc.net)
+        self._stack = stack
+        self._link = PipelineLink(RuntimeConfig(connect=[stack.endpoint], vehicle=vehicle), on_decision=self.log)
+        self._resources.callback(self._link.close)
+
+    def close(self) -> None:
+        """The pipeline stopped (link, services, router) and the log closed."""
         try:
-            for i in _indices(tasks):
-                sc = job.episodes[i]
-                if link is None:
-                    stack.start(sc.net)
-                    link = PipelineLink(RuntimeConfig(connect=[stack.endpoint], vehicle=vehicle), on_decision=log)
-                [result] = run_policy(
-                    "giveway", [sc], job.params, job.outdir, stack=stack, link=link,
-                    noise=job.noise, stamp_offset=job.bases[i],
-                    on_start=log.started if log is not None else None,
-                )
-                answers.put(("result", i, result))
+            self._resources.close()
         finally:
-            if link is not None:
-                link.close()
-            if log is not None:
-                log.close()
+            if self.log is not None:
+                self.log.close()

@@ -1,8 +1,11 @@
 """The yield decision: a closed set of tagged variants that say why ego yields.
 
-Every agent the decider looked at appears in ``agents`` with the filter that
-removed it (paper 4.2.1 route followers, 4.2.2 behavioural intersects) or the
-numbers of the collision check (paper eq. 4-5), so a person can see why ego stopped.
+The vehicles of interest (agents that no filter removed) appear in ``agents`` with the
+numbers of the collision check (paper eq. 4-5), so a person can see why ego stopped. The
+agents a filter removed (paper 4.2.1 route followers, 4.2.2 behavioural intersects) are
+counted by filter in ``omitted`` (since v1.1), or listed in ``agents`` with that filter as
+their verdict where the producer is asked to list them (the decider's
+``list_filtered_agents``); a v1.0 producer listed every agent.
 """
 
 from typing import Annotated, Literal
@@ -45,8 +48,15 @@ class AgentVerdict(Message):
     conflict_arc_length: NonNegMeters | None = Field(default=None, description="[m] along ego's route")
 
 
+FilteredVerdict = Literal["route_follower", "enters_before_stop_line", "no_intersection"]
+
+
 class _WithAgents(Message):
     agents: Annotated[list[AgentVerdict], Field(max_length=MAX_AGENTS)] = []
+    omitted: dict[FilteredVerdict, Annotated[int, Field(ge=1, le=MAX_AGENTS)]] = Field(
+        default_factory=dict,
+        description="[agents] removed by a filter and not listed in agents, counted by verdict (since v1.1)",
+    )
 
 
 class NoYieldArea(_WithAgents):

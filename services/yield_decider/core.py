@@ -39,7 +39,7 @@ from giveway.services.yield_decider.params import DeciderParams
 from giveway.services.yield_decider.route_frame import RouteFrame, ego_on_route
 from giveway.services.yield_decider.timing import ego_view
 from giveway.services.yield_decider.variant import choose
-from giveway.services.yield_decider.verdict import agent_verdict, aggregate, leader_of
+from giveway.services.yield_decider.verdict import FILTERED, agent_verdict, classify, leader_of
 
 __all__ = ["decide", "decide_with"]
 
@@ -91,8 +91,11 @@ def decide_with(
         frame, s_ego=s_ego, stop_lines=stop_lines, lanes=lanes, params=params, front=ego.dimensions.length / 2.0
     )
     if area is None:
-        agents = [agent_verdict(objects[i], r, "route_follower") for i, r in enumerate(f1) if r.follower]
-        variant = NoYieldArea(horizon=params.planning_horizon, agents=agents)
+        agents, omitted = _listed(
+            [(i, "route_follower", None, None) for i, r in enumerate(f1) if r.follower], objects=objects, f1=f1,
+            params=params,
+        )
+        variant = NoYieldArea(horizon=params.planning_horizon, agents=agents, omitted=omitted)
         return _wrap(preds, variant, leader), DeciderState(last_kind=variant.kind, memo=state.memo)
     if state.stop_line != area.stop_line.id:
         # a new line starts fresh, but a fail-safe just before still forbids committing
@@ -113,10 +116,12 @@ def decide_with(
         turns=turns,
     )
     results = paths_fn(frame, view, area, paths, params)
-    agents = _verdicts(objects=objects, f1=f1, paths=paths, results=results, params=params)
+    agents, omitted = _verdicts(objects=objects, f1=f1, paths=paths, results=results, params=params)
     if turns is not None:
         agents = arrival.insist(agents, turns)
-    variant, state = choose(area=area, agents=agents, objects=objects, ego=ego, state=state, params=params, now=now)
+    variant, state = choose(
+        area=area, agents=agents, omitted=omitted, objects=objects, ego=ego, state=state, params=params, now=now
+    )
     if turns is not None and isinstance(variant, Yield) and not variant.held:
         variant = variant.model_copy(update={"reason": (variant.reason + arrival.note(turns, variant.yield_to))[:500]})
     if isinstance(variant, Clear):
@@ -150,6 +155,7 @@ def _edge_of_perception(
         stop_line_kind=variant.stop_line_kind,
         distance_to_stop_line=variant.distance_to_stop_line,
         agents=variant.agents,
+        omitted=variant.omitted,
         yield_to=[],
         min_ttc=None,
         held=False,
@@ -212,18 +218,36 @@ def _verdicts(
     paths: list[Path],
     results: list[PathResult],
     params: DeciderParams,
-) -> list[AgentVerdict]:
+) -> tuple[list[AgentVerdict], dict[str, int]]:
     """One verdict per agent, in the agents' order: followers as such, the others over the
-    results of their modes' paths."""
+    results of their modes' paths; listed, or counted where a filter removed the agent."""
     by_agent: dict[int, list[tuple[Path, PathResult]]] = {}
     for p, r in zip(paths, results, strict=True):
         by_agent.setdefault(p.agent, []).append((p, r))
-    return [
-        agent_verdict(obj, f1[i], "route_follower")
-        if f1[i].follower
-        else aggregate(obj, f1[i], by_agent.get(i, []), params)
+    classified = [
+        (i, "route_follower", None, None) if f1[i].follower else (i, *classify(obj, by_agent.get(i, []), params))
         for i, obj in enumerate(objects)
     ]
+    return _listed(classified, objects=objects, f1=f1, params=params)
+
+
+def _listed(
+    classified: list[tuple[int, str, int | None, PathResult | None]],
+    *,
+    objects: Sequence[PredictedObject],
+    f1: list[FollowerResult],
+    params: DeciderParams,
+) -> tuple[list[AgentVerdict], dict[str, int]]:
+    """The verdicts the decision lists (the vehicles of interest; every agent with
+    ``list_filtered_agents``) and the count of the others by verdict."""
+    listed: list[AgentVerdict] = []
+    omitted: dict[str, int] = {}
+    for i, verdict, mode, r in classified:
+        if verdict in FILTERED and not params.list_filtered_agents:
+            omitted[verdict] = omitted.get(verdict, 0) + 1
+        else:
+            listed.append(agent_verdict(objects[i], f1[i], verdict, mode, r))
+    return listed, omitted
 
 
 def _wrap(preds: PredictedObjects, variant, leader: Leader | None) -> YieldDecision:

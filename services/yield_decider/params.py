@@ -354,6 +354,13 @@ class DeciderParams(YamlParams):
     right_of_way_check: bool = Field(
         description="[-] cross-check VOIs against StopLine.right_of_way_lanes (reported in the reason)",
     )
+    list_filtered_agents: bool = Field(
+        description=(
+            "[-] list in the decision's agents also those a filter removed (route followers, joins"
+            " before the line, no intersection) with that filter as their verdict; false: they are"
+            " counted by filter in omitted"
+        ),
+    )
     # -- node ---------------------------------------------------------------------
     max_ego_age: float = Field(
         gt=0.0,

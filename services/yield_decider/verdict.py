@@ -40,12 +40,18 @@ def agent_verdict(
     )
 
 
-def aggregate(
+# What a filter removed: counted in the decision's ``omitted`` unless listed on request.
+FILTERED = frozenset(("route_follower", "enters_before_stop_line", "no_intersection"))
+
+# An agent's verdict over its modes: (verdict, the mode and the result it rests on)
+Classified = tuple[str, int | None, PathResult | None]
+
+
+def classify(
     obj: PredictedObject,
-    f1: FollowerResult,
     modes: list[tuple[Path, PathResult]],
     params: DeciderParams,
-) -> AgentVerdict:
+) -> Classified:
     """One verdict per agent over all of its modes (paper 4.2.2: every mode counts, not only
     the likeliest), except that a colliding mode less likely than ``min_mode_probability``
     is reported as no conflict. An agent faster than ``stop_mode_speed`` may yet not stop:
@@ -62,7 +68,7 @@ def aggregate(
     ]
     if colliding:
         _, j, r = min(colliding, key=lambda c: (c[0], c[1]))
-        return agent_verdict(obj, f1, "collision", j, r)
+        return "collision", j, r
     vois = [(p, r) for p, r in modes if r.status == "voi"]
     if vois:
         timed = [(r.ttc, p.mode, r) for p, r in vois if r.ttc is not None]
@@ -70,11 +76,11 @@ def aggregate(
             _, j, r = min(timed, key=lambda c: (c[0], c[1]))
         else:
             j, r = vois[0][0].mode, vois[0][1]
-        return agent_verdict(obj, f1, "no_conflict", j, r)
+        return "no_conflict", j, r
     before = [(p, r) for p, r in modes if r.status == "before"]
     if before:
-        return agent_verdict(obj, f1, "enters_before_stop_line", before[0][0].mode)
-    return agent_verdict(obj, f1, "no_intersection")
+        return "enters_before_stop_line", before[0][0].mode, None
+    return "no_intersection", None, None
 
 
 def leader_of(

@@ -50,6 +50,7 @@ stop_expected_deceleration: 3.0    # [m/s²]
 perception_range: null             # [m] null: the edge of perception is not checked
 edge_speed_factor: 1.1             # [-]
 right_of_way_check: true
+list_filtered_agents: false        # true: every agent in the decision, not only the vehicles of interest
 max_ego_age: 0.5                   # [s]
 ego_sync_timeout: 0.1              # [s]
 restart_gap: 5.0                   # [s]

@@ -10,7 +10,8 @@ from giveway.services.yield_decider.inputs import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 from giveway.testing import decider_scenes as scenes
 
-P = load_params(DeciderParams, DEFAULT_PARAMS)
+# these tests read every agent's filter from the decision
+P = load_params(DeciderParams, DEFAULT_PARAMS, ["list_filtered_agents=true"])
 T0 = scenes.STAMP
 EAST, NORTH, WEST = 1, 2, 3
 

@@ -16,7 +16,8 @@ from giveway.services.yield_decider.inputs import DeciderState
 from giveway.services.yield_decider.params import DEFAULT_PARAMS, DeciderParams
 from giveway.testing import decider_scenes as scenes
 
-P = load_params(DeciderParams, DEFAULT_PARAMS)
+# these tests read every agent's filter from the decision
+P = load_params(DeciderParams, DEFAULT_PARAMS, ["list_filtered_agents=true"])
 
 SCENES = {
     "figure4": scenes.figure4,

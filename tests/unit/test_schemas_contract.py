@@ -298,3 +298,23 @@ def test_an_unknown_turn_signal_is_rejected_by_name():
     body = _body(SAMPLES["ObjectList"])
     body["payload"]["objects"][0]["turn_signal"] = "blinking"
     assert _reject(body, ObjectList).field == "payload.objects[0].turn_signal"
+
+
+def test_yield_decision_1_1_counts_omitted_agents_and_1_0_payloads_still_decode():
+    old = _body(SAMPLES["YieldDecision"], version=[1, 0])  # a producer from before 1.1
+    del old["payload"]["decision"]["omitted"]
+    assert decode(msgpack.packb(old, use_bin_type=True), YieldDecision).decision.omitted == {}
+    counted = SAMPLES["YieldDecision"].model_copy(
+        update={"decision": SAMPLES["YieldDecision"].decision.model_copy(update={"omitted": {"route_follower": 4}})}
+    )
+    assert decode(encode(counted, seq=1, source="test"), YieldDecision).decision.omitted == {"route_follower": 4}
+
+
+@pytest.mark.parametrize(("omitted", "field"), [
+    ({"collision": 2}, "payload.decision.yield.omitted.collision.[key]"),
+    ({"route_follower": 0}, "payload.decision.yield.omitted.route_follower"),
+])
+def test_a_bad_omitted_count_is_rejected_by_name(omitted, field):
+    body = _body(SAMPLES["YieldDecision"])
+    body["payload"]["decision"]["omitted"] = omitted
+    assert _reject(body, YieldDecision).field == field

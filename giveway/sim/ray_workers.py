@@ -1,0 +1,189 @@
+"""``giveway eval --ray ADDRESS --jobs N``: the episodes of ``--jobs`` on N Ray actors of a
+cluster (or of a Ray instance started for the run, ``--ray local``), each actor a worker
+as giveway.sim.workers has them: a pipeline of its own in a key space of its own, the
+serial run's episodes in the serial order at the serial run's pipeline times, so the JSON
+is the serial run's.
+
+An actor is handed the next episode when it returns one, so its episodes come in
+increasing order. Where the job's files are not on the actor's node (another computer of
+the cluster), the actor builds a suite's or a generated scenario from its name into a
+folder of its own (the same network, routes and seeds: both are drawn from the name and
+the episode seed); a scenario from ``--net``/``--routes`` files must be on a path every
+node sees. The decisions (``--decisions``) come back with each result; SUMO's output
+(``--keep-sumo-output``) stays on the node that ran the episode.
+
+Every node needs this package with the ``ray`` extra installed and SUMO on its PATH.
+"""
+
+import tempfile
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from giveway.sim import scenarios
+from giveway.sim.jobs import in_serial_order, merge_decision_lines, worker_count
+from giveway.sim.params import SimParams
+from giveway.sim.results import Result
+from giveway.sim.runner import stamp_bases
+from giveway.sim.scenarios import Scenario
+from giveway.sim.workers import EpisodeRunner, Job
+
+LOCAL = "local"  # --ray local: a Ray instance of this machine, for this run only
+CLOSE_TIMEOUT = 30.0  # [s] for an actor to stop its pipeline before it is killed
+
+
+def _ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("--ray needs Ray: pip install 'giveway[ray]'") from None
+    return ray
+
+
+class DecisionLines:
+    """A worker's decisions as JSON lines kept in memory (giveway.sim.record.decision_line),
+    tagged with the episode that runs when each arrives; ``take`` hands over those so far."""
+
+    def __init__(self) -> None:
+        import threading
+
+        self._lines: list[str] = []
+        self._lock = threading.Lock()
+        self.episode = None
+
+    def started(self, episode) -> None:
+        with self._lock:
+            self.episode = episode
+
+    def __call__(self, msg) -> None:
+        import json
+
+        from giveway.sim.record import decision_line
+
+        with self._lock:
+            self._lines.append(json.dumps(decision_line(msg, self.episode)))
+
+    def take(self) -> list[str]:
+        with self._lock:
+            lines, self._lines = self._lines, []
+        return lines
+
+    def close(self) -> None:
+        pass
+
+
+def on_this_node(sc: Scenario, folder: Path) -> Scenario:
+    """``sc`` if its files are here; else the same scenario built from its name into
+    ``folder`` (suite and generated scenarios); an error for other files."""
+    if sc.net.is_file() and sc.routes.is_file():
+        return sc
+    try:
+        scenarios.names(sc.name)
+    except KeyError:
+        raise FileNotFoundError(
+            f"{sc.net} or {sc.routes} is not on this Ray node: put the --net/--routes files on a "
+            "path every node sees"
+        ) from None
+    built = scenarios.build(sc.name, folder, sc.episode_seed)
+    if (built.sumo_seed, built.ego_depart) != (sc.sumo_seed, sc.ego_depart):
+        raise RuntimeError(f"{sc.name} episode {sc.episode_seed} builds differently on this node")
+    return built
+
+
+class EpisodeActor:
+    """Worker ``k`` as a Ray actor (made remote by :func:`run_on_ray`)."""
+
+    def __init__(self, k: int, job: Job) -> None:
+        for folder in (job.outdir, job.workdir):
+            folder.mkdir(parents=True, exist_ok=True)
+        self._here = Path(tempfile.mkdtemp(prefix=f"giveway-ray-job{k}-"))
+        self._log = DecisionLines() if job.decisions else None
+        self._runner = EpisodeRunner(k, job, log=self._log)
+        self._job = job
+
+    def run(self, i: int) -> tuple[Result, list[str]]:
+        """Episode ``i``'s result and the decisions since the last episode's."""
+        result = self._runner.run(i, on_this_node(self._job.episodes[i], self._here))
+        return result, self._log.take() if self._log is not None else []
+
+    def close(self) -> list[str]:
+        self._runner.close()
+        return self._log.take() if self._log is not None else []
+
+
+def run_on_ray(
+    address: str,
+    policy: str,
+    episodes: list[Scenario],
+    jobs: int,
+    *,
+    params: SimParams,
+    outdir: Path,
+    workdir: Path,
+    noise: str,
+    settings: dict[str, tuple[str, ...]],
+    done: Callable[[Result], None],
+    decisions_path: str | None = None,
+) -> list[Result]:
+    """The episodes' results in the serial order, run on ``jobs`` actors of the Ray cluster at
+    ``address`` (``local``: a Ray instance started for this run); ``done`` is called as each
+    one finishes."""
+    ray = _ray()
+    decisions = decisions_path is not None and policy == "giveway"
+    # absolute paths: an actor's working folder is not this process's
+    absolute = [replace(sc, net=sc.net.resolve(), routes=sc.routes.resolve()) for sc in episodes]
+    job = Job(
+        policy, absolute, stamp_bases(len(episodes), params.bridge), params,
+        outdir.resolve(), workdir.resolve(), noise, settings, decisions,
+    )
+    n = worker_count(jobs, len(episodes))
+    local = address == LOCAL
+    if local:
+        ray.init(num_cpus=n, include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=address, log_to_driver=False)
+    actors: list[Any] = []
+    try:
+        remote = ray.remote(num_cpus=1, max_restarts=0)(EpisodeActor)
+        actors = [remote.remote(k, job) for k in range(n)]
+        finished, lines = _collect(ray, actors, len(episodes), done)
+        for k, actor in enumerate(actors):
+            lines[k] += ray.get(actor.close.remote(), timeout=CLOSE_TIMEOUT)
+    finally:
+        for actor in actors:
+            ray.kill(actor)
+        if local:
+            ray.shutdown()
+    if decisions and decisions_path is not None:
+        order = [(sc.name, sc.episode_seed) for sc in episodes]
+        merged = merge_decision_lines(lines, order)
+        Path(decisions_path).write_text("".join(line + "\n" for line in merged))
+    return in_serial_order(finished, len(episodes))
+
+
+def _collect(ray: Any, actors: list[Any], n: int, done: Callable[[Result], None]) -> tuple[dict[int, Result], list[list[str]]]:
+    """Results by episode index, handing each actor the next episode as it returns one, and
+    each actor's decision lines; the first error ends the run."""
+    finished: dict[int, Result] = {}
+    lines: list[list[str]] = [[] for _ in actors]
+    pending: dict[Any, tuple[int, int]] = {}
+    upcoming = iter(range(n))
+    for k, actor in enumerate(actors):
+        i = next(upcoming, None)
+        if i is not None:
+            pending[actor.run.remote(i)] = (k, i)
+    while pending:
+        [ref], _ = ray.wait(list(pending), num_returns=1)
+        k, i = pending.pop(ref)
+        try:
+            result, new_lines = ray.get(ref)
+        except ray.exceptions.RayError as exc:
+            raise RuntimeError(f"ray job {k}, episode {i}: {exc}") from None
+        finished[i] = result
+        lines[k] += new_lines
+        done(result)
+        nxt = next(upcoming, None)
+        if nxt is not None:
+            pending[actors[k].run.remote(nxt)] = (k, nxt)
+    return finished, lines
