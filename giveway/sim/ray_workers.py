@@ -147,12 +147,16 @@ def run_on_ray(
     try:
         remote = ray.remote(num_cpus=1, max_restarts=0)(EpisodeActor)
         actors = [remote.remote(k, job) for k in range(n)]
-        finished, lines = _collect(ray, actors, len(episodes), done)
-        for k, actor in enumerate(actors):
-            lines[k] += ray.get(actor.close.remote(), timeout=CLOSE_TIMEOUT)
+        try:
+            finished, lines = _collect(ray, actors, len(episodes), done)
+        except BaseException:
+            _close(ray, actors)  # stop what pipelines can stop before the actors are killed
+            raise
+        for k, extra in enumerate(_close(ray, actors, strict=True)):
+            lines[k] += extra
     finally:
         for actor in actors:
-            ray.kill(actor)
+            ray.kill(actor)  # its pipeline's processes go with it (they die with their parent)
         if local:
             ray.shutdown()
     if decisions and decisions_path is not None:
@@ -162,7 +166,21 @@ def run_on_ray(
     return in_serial_order(finished, len(episodes))
 
 
-def _collect(ray: Any, actors: list[Any], n: int, done: Callable[[Result], None]) -> tuple[dict[int, Result], list[list[str]]]:
+def _close(ray: Any, actors: list[Any], *, strict: bool = False) -> list[list[str]]:
+    """Every actor's pipeline stopped, within ``CLOSE_TIMEOUT`` for all, and the decision
+    lines each still had; errors are raised only if ``strict``."""
+    refs = [actor.close.remote() for actor in actors]
+    try:
+        return ray.get(refs, timeout=CLOSE_TIMEOUT)
+    except Exception:
+        if strict:
+            raise
+        return [[] for _ in actors]
+
+
+def _collect(
+    ray: Any, actors: list[Any], n: int, done: Callable[[Result], None]
+) -> tuple[dict[int, Result], list[list[str]]]:
     """Results by episode index, handing each actor the next episode as it returns one, and
     each actor's decision lines; the first error ends the run."""
     finished: dict[int, Result] = {}

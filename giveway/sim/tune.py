@@ -41,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="base episode seed, as giveway eval's")
     parser.add_argument("--trials", type=int, default=20, help="Optuna trials, the defaults first (default 20)")
     parser.add_argument("--jobs", type=int, default=1, help="episodes side by side per trial (giveway eval --jobs)")
+    parser.add_argument(
+        "--ray", metavar="ADDRESS", help="each trial's episodes on a Ray cluster (giveway eval --ray)"
+    )
     parser.add_argument("--noise", default="none", help="perception noise profile during tuning")
     parser.add_argument("--space", default=str(SPACE), help=f"the search space YAML (default {SPACE.name})")
     parser.add_argument("--storage", help="Optuna storage URL (e.g. sqlite:///tune.db) to resume a study")
@@ -224,6 +227,8 @@ def _eval(args: argparse.Namespace, work: Path, policy: str, tag: str, params: d
     ]
     if args.per_family:
         argv += ["--per-family", str(args.per_family)]
+    if args.ray:
+        argv += ["--ray", args.ray]
     if params is not None:
         file = work / f"{tag}.yaml"
         file.write_text(yaml.safe_dump(params))
