@@ -19,6 +19,7 @@ from pydantic import BaseModel, ValidationError
 
 from giveway.schemas.errors import SchemaError
 from giveway.schemas.registry import VERSIONS, schema_of
+from giveway.schemas.v1.common import DECODE_CONTEXT
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -140,7 +141,7 @@ def _validate(model: type[BaseModel], payload: dict[str, Any], *, newer_minor: b
     # exactly those unknown fields and validates the rest strictly.
     for _ in range(64):
         try:
-            return model.model_validate(payload)
+            return _checked(model, payload)
         except ValidationError as exc:
             errors = exc.errors()
             unknown = [e["loc"] for e in errors if e["type"] == "extra_forbidden"]
@@ -153,6 +154,16 @@ def _validate(model: type[BaseModel], payload: dict[str, Any], *, newer_minor: b
             more = f" (and {len(errors) - 1} more problems)" if len(errors) > 1 else ""
             raise SchemaError(where, f"{first['msg']}{more}") from None
     raise SchemaError("payload", "too many unknown fields from a newer minor version")
+
+
+def _checked(model: type[BaseModel], payload: dict[str, Any]) -> BaseModel:
+    """The payload validated with the bulk checks (DECODE_CONTEXT); where they refuse it,
+    validated again item by item, which says where the problem is."""
+    try:
+        return model.model_validate(payload, context=DECODE_CONTEXT)
+    except ValidationError as bulk:
+        model.model_validate(payload)
+        raise bulk from None  # what the items' checks let pass, the bulk check still refuses
 
 
 def _delete(obj: Any, loc: tuple[Any, ...]) -> None:

@@ -25,6 +25,12 @@ MAX_LANES = 20_000
 MAX_WAYPOINTS_PER_LANE = 5_000
 MAX_STOP_LINES = 5_000
 MAX_ROUTE_WAYPOINTS = 20_000
+# The validation context a reader decodes with (giveway.schemas.envelope): models whose items
+# are many check them together, in one pass over all items, instead of item by item; where
+# that finds a problem the reader validates again without it, item by item, which raises
+# the problem where it is. Building a model in Python checks item by item as always.
+DECODE_CONTEXT = {"giveway.bulk": True}
+
 MAX_AGENTS = 1_000
 MAX_MODES = 16
 MAX_TRAJECTORY_POINTS = 200

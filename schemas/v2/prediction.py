@@ -10,15 +10,27 @@ The values of every mode's points (finite, t >= 0 and non-decreasing) are checke
 :class:`PredictedObjects` for all its modes in one numpy pass, as checking them mode by
 mode costs more than decoding the message (see docs/ARCHITECTURE.md "Streams and keys").
 A ``Mode`` on its own checks only the shape.
+
+Decoded with the readers' context (``DECODE_CONTEXT``), the message also turns all modes'
+packed points into arrays at once (views of one read-only buffer) and checks every agent's
+probability sum in one pass, instead of mode by mode and agent by agent.
 """
 
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field, GetCoreSchemaHandler, GetJsonSchemaHandler, SerializationInfo, model_validator
+from pydantic import (
+    Field,
+    GetCoreSchemaHandler,
+    GetJsonSchemaHandler,
+    SerializationInfo,
+    ValidationInfo,
+    model_validator,
+)
 from pydantic_core import core_schema
 
 from giveway.schemas.v1.common import (
+    DECODE_CONTEXT,
     MAX_AGENTS,
     MAX_MODES,
     MAX_TRAJECTORY_POINTS,
@@ -63,6 +75,25 @@ def _points(value: Any) -> np.ndarray:
     return points
 
 
+def _bulk(info: ValidationInfo) -> bool:
+    context = info.context
+    return context is not None and context.get(_BULK_KEY, False)
+
+
+_BULK_KEY = next(iter(DECODE_CONTEXT))
+
+
+def _points_or_packed(value: Any, info: ValidationInfo) -> np.ndarray | bytes:
+    """As :func:`_points`; with the readers' context, packed bytes of a whole number of 1 to
+    MAX_TRAJECTORY_POINTS points stay bytes, for PredictedObjects to turn into arrays
+    together with every other mode's."""
+    if type(value) is bytes and _bulk(info):
+        n, rest = divmod(len(value), POINT_BYTES)
+        if not rest and 1 <= n <= MAX_TRAJECTORY_POINTS:
+            return value
+    return _points(value)
+
+
 def _pack(points: np.ndarray, info: SerializationInfo) -> bytes | list[list[float]]:
     if info.mode == "json":
         return points.tolist()
@@ -73,8 +104,8 @@ class _PackedPoints:
     """Pydantic schema of a packed trajectory: validated by :func:`_points`, dumped as bytes."""
 
     def __get_pydantic_core_schema__(self, _source: Any, _handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
-        return core_schema.no_info_plain_validator_function(
-            _points,
+        return core_schema.with_info_plain_validator_function(
+            _points_or_packed,
             serialization=core_schema.plain_serializer_function_ser_schema(_pack, info_arg=True),
         )
 
@@ -115,7 +146,9 @@ class PredictedObject(Message):
     modes: Annotated[list[Mode], Field(min_length=1, max_length=MAX_MODES)]
 
     @model_validator(mode="after")
-    def _probabilities_sum_to_one(self) -> "PredictedObject":
+    def _probabilities_sum_to_one(self, info: ValidationInfo) -> "PredictedObject":
+        if _bulk(info):
+            return self  # PredictedObjects checks every agent's sum at once
         total = sum(m.probability for m in self.modes)
         if abs(total - 1.0) > 1e-3:
             raise ValueError(f"mode probabilities sum to {total:.4f}, not 1")
@@ -146,22 +179,60 @@ class PredictedObjects(Message):
     )
 
     @model_validator(mode="after")
-    def _points_are_valid(self) -> "PredictedObjects":
-        trajectories = [m.trajectory for o in self.objects for m in o.modes]
-        if trajectories:
-            problem = _first_bad_point(trajectories)
-            if problem is not None:
-                k, row, what = problem
-                i, j = _mode_at(self.objects, k)
-                raise ValueError(f"objects[{i}].modes[{j}].trajectory[{row}]: {what}")
+    def _points_are_valid(self, info: ValidationInfo) -> "PredictedObjects":
+        modes = [m for o in self.objects for m in o.modes]
+        if not modes:
+            return self
+        if _bulk(info):
+            _check_sums(self.objects, modes)
+            points, lens = _unpacked(modes)
+        else:
+            trajectories = [m.trajectory for m in modes]
+            points = np.concatenate(trajectories)
+            lens = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))
+        problem = _first_bad_point(points, lens)
+        if problem is not None:
+            k, row, what = problem
+            i, j = _mode_at(self.objects, k)
+            raise ValueError(f"objects[{i}].modes[{j}].trajectory[{row}]: {what}")
         return self
 
 
-def _first_bad_point(trajectories: list[np.ndarray]) -> tuple[int, int, str] | None:
+def _check_sums(objects: list[PredictedObject], modes: list[Mode]) -> None:
+    """Every agent's mode probabilities sum to 1 (within 1e-3), in one pass."""
+    counts = np.fromiter((len(o.modes) for o in objects), dtype=np.int64, count=len(objects))
+    probabilities = np.fromiter((m.probability for m in modes), dtype=np.float64, count=len(modes))
+    totals = np.add.reduceat(probabilities, np.cumsum(counts) - counts)
+    bad = np.abs(totals - 1.0) > 1e-3
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"objects[{i}]: mode probabilities sum to {totals[i]:.4f}, not 1")
+
+
+def _unpacked(modes: list[Mode]) -> tuple[np.ndarray, np.ndarray]:
+    """All modes' points as one read-only (n, 5) array, each mode's trajectory a view of its
+    rows (those still packed: see ``_points_or_packed``), and each mode's point count."""
+    trajectories = [m.trajectory for m in modes]
+    if all(type(t) is bytes for t in trajectories):
+        points = np.frombuffer(b"".join(trajectories), dtype=_DTYPE).reshape(-1, len(POINT_FIELDS))
+        lens = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories)) // POINT_BYTES
+    else:
+        arrays = [_points(t) if type(t) is bytes else t for t in trajectories]
+        points = np.concatenate(arrays)
+        points.flags.writeable = False
+        lens = np.fromiter(map(len, arrays), dtype=np.int64, count=len(arrays))
+    ends = np.cumsum(lens).tolist()
+    start = 0
+    for m, end in zip(modes, ends, strict=True):
+        m.__dict__["trajectory"] = points[start:end]  # a frozen model: set once, while validating
+        start = end
+    return points, lens
+
+
+def _first_bad_point(points: np.ndarray, lens: np.ndarray) -> tuple[int, int, str] | None:
     """(trajectory, row, problem) of the first point that is not finite, has t < 0, or goes
-    back in time; None when all are valid. One pass over all points of all trajectories."""
-    points = np.concatenate(trajectories)
-    lens = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))
+    back in time; None when all are valid. One pass over the points of all trajectories,
+    one after the other in ``points``, ``lens`` of them each."""
     starts = np.cumsum(lens) - lens
     t = points[:, 0]
     finite = np.isfinite(points).all(axis=1)
