@@ -152,8 +152,13 @@ def bounded(trajectories: Sequence[np.ndarray], ego: EgoState, params: DeciderPa
         travelled = np.cumsum(step)
         travelled -= np.repeat(travelled[starts], lens)
         bad |= fast | ~(travelled <= params.max_path_length)
-    out = []
-    for k0, m in zip(starts.tolist(), lens, strict=True):
-        hits = np.flatnonzero(bad[k0 : k0 + m])
-        out.append(int(hits[0]) if len(hits) else m)
-    return out
+    if min(lens) == 0:  # reduceat cannot take an empty trajectory
+        return [_first(bad[k0 : k0 + m], m) for k0, m in zip(starts.tolist(), lens, strict=True)]
+    # each trajectory's first bad row (its length where none is), all in one reduction
+    rows = np.arange(n) - np.repeat(starts, lens)
+    return np.minimum.reduceat(np.where(bad, rows, n), starts).clip(max=np.array(lens)).tolist()
+
+
+def _first(bad: np.ndarray, m: int) -> int:
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if len(hits) else m

@@ -304,3 +304,24 @@ def test_slow_agents_are_repredicted_pulling_away_to_their_lanes_limit():
         assert np.all(np.diff(v) >= -1e-12)
         ramp = v_obs + P.slow_agent_acceleration * P.reprediction_horizon
         assert v[-1] == pytest.approx(min(max(limit, v[0]), max(ramp, v[0])))
+
+
+def test_bounding_many_trajectories_at_once_cuts_each_as_alone():
+    rng = np.random.default_rng(3)
+    ego = scenes.figure4().inputs().ego
+    trajectories = []
+    for k in range(40):
+        n = int(rng.integers(1, 30))
+        t = np.arange(n) * 0.5
+        x = ego.pose.x + np.cumsum(rng.uniform(0.0, 8.0, n))
+        pts = np.column_stack([t, x, np.full(n, ego.pose.y), np.zeros(n), np.full(n, 8.0)])
+        if k % 3 == 0:
+            pts[int(rng.integers(0, n)), 2] = 1e9  # a jump: cut before it
+        if k % 5 == 0:
+            pts[int(rng.integers(0, n)):, 1] += 500.0  # out of agent_range from there
+        trajectories.append(pts)
+    together = agent_paths.bounded(trajectories, ego, P)
+    assert together == [agent_paths.bounded([t], ego, P)[0] for t in trajectories]
+    assert any(k < len(t) for k, t in zip(together, trajectories)) and any(
+        k == len(t) for k, t in zip(together, trajectories)
+    )
