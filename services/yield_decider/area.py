@@ -23,6 +23,17 @@ class Area:
     lanes_before: frozenset[str]  # route lanes up to the stop line
 
 
+@dataclass(frozen=True)
+class LineArea:
+    """A give-way stop line on the route and its conflict zone along it: what an Area is
+    but for ego's place, the same every cycle of one route and map."""
+
+    stop_line: StopLine
+    s_stop: float  # [m] along the route
+    s_end: float  # [m] end of the conflict zone along the route
+    lanes_before: frozenset[str]  # route lanes up to the stop line
+
+
 def find_area(
     frame: RouteFrame,
     *,
@@ -31,13 +42,41 @@ def find_area(
     lanes: dict[str, Lane],
     params: DeciderParams,
     front: float = 0.0,
+    candidates: list[LineArea] | None = None,
 ) -> Area | None:
     """The first give-way stop line on the route within the horizon whose conflict zone ego's
     centre ``s_ego`` is not past; ``distance`` is from ego's front bumper, ``front`` [m] ahead
-    of the centre, to the line."""
+    of the centre, to the line. ``candidates``: :func:`line_areas` of the same route, map and
+    parameters, where the caller keeps them."""
+    if candidates is None:
+        candidates = line_areas(frame, stop_lines=stop_lines, lanes=lanes, params=params)
+    best: LineArea | None = None
+    for c in candidates:
+        distance = c.s_stop - s_ego - front
+        if distance > params.planning_horizon or s_ego > c.s_end:
+            continue
+        if best is None or c.s_stop < best.s_stop:
+            best = c
+    if best is None:
+        return None
+    return Area(
+        stop_line=best.stop_line,
+        s_stop=best.s_stop,
+        s_end=best.s_end,
+        distance=best.s_stop - s_ego - front,
+        lanes_before=best.lanes_before,
+    )
+
+
+def line_areas(
+    frame: RouteFrame, *, stop_lines: StopLines, lanes: dict[str, Lane], params: DeciderParams
+) -> list[LineArea]:
+    """Every give-way stop line on the route whose link ego takes, in the stop lines' order,
+    with its conflict zone: from the line ``conflict_zone_length`` on, or to the end of the
+    junction lanes after it where they are longer."""
     kinds = set(params.yield_kinds)
-    best: Area | None = None
     ids = frame.lane_ids
+    out = []
     for line in stop_lines.stop_lines:
         if line.kind not in kinds or line.lane not in frame.lanes:
             continue
@@ -56,16 +95,6 @@ def find_area(
             junction_end = float(frame.s[j])
             j += 1
         s_end = s_stop + max(params.conflict_zone_length, junction_end - s_stop)
-        distance = s_stop - s_ego - front
-        if distance > params.planning_horizon or s_ego > s_end:
-            continue
-        if best is None or s_stop < best.s_stop:
-            before = frozenset(ids[i] for i in range(len(ids)) if frame.s[i] <= s_stop)
-            best = Area(
-                stop_line=line,
-                s_stop=s_stop,
-                s_end=s_end,
-                distance=distance,
-                lanes_before=before | {line.lane},
-            )
-    return best
+        before = frozenset(ids[i] for i in range(len(ids)) if frame.s[i] <= s_stop)
+        out.append(LineArea(stop_line=line, s_stop=s_stop, s_end=s_end, lanes_before=before | {line.lane}))
+    return out

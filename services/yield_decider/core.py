@@ -88,7 +88,8 @@ def decide_with(
     near, f1 = _followers(followers_fn, frame=frame, objects=objects, ego=ego, params=params)
     leader = leader_of(objects, f1, s_ego, ego)
     area = find_area(
-        frame, s_ego=s_ego, stop_lines=stop_lines, lanes=lanes, params=params, front=ego.dimensions.length / 2.0
+        frame, s_ego=s_ego, stop_lines=stop_lines, lanes=lanes, params=params, front=ego.dimensions.length / 2.0,
+        candidates=state.memo.line_areas(frame, stop_lines=stop_lines, lanes=lanes, params=params),
     )
     if area is None:
         agents, omitted = _listed(
@@ -225,7 +226,9 @@ def _verdicts(
     for p, r in zip(paths, results, strict=True):
         by_agent.setdefault(p.agent, []).append((p, r))
     classified = [
-        (i, "route_follower", None, None) if f1[i].follower else (i, *classify(obj, by_agent.get(i, []), params))
+        (i, "route_follower", None, None) if f1[i].follower
+        else (i, *classify(obj, by_agent[i], params)) if i in by_agent
+        else (i, "no_intersection", None, None)  # no mode was checked: what classify says of none
         for i, obj in enumerate(objects)
     ]
     return _listed(classified, objects=objects, f1=f1, params=params)

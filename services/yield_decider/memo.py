@@ -1,8 +1,10 @@
 """What the decision derives from its latched inputs and reuses across cycles: the route
-frame of the route message and the index of the map message, each kept while the same
-message object comes in. Both messages are immutable, so reusing them changes no result."""
+frame of the route message, the index of the map message and the give-way lines along the
+route, each kept while the same message objects come in. The messages are immutable, so
+reusing them changes no result."""
 
-from giveway.schemas.v1 import EgoRoute, MapLanes
+from giveway.schemas.v1 import EgoRoute, Lane, MapLanes, StopLines
+from giveway.services.yield_decider.area import LineArea, line_areas
 from giveway.services.yield_decider.map_index import MapIndex
 from giveway.services.yield_decider.params import DeciderParams
 from giveway.services.yield_decider.route_frame import RouteFrame, route_frame
@@ -15,6 +17,7 @@ class DeciderMemo:
     def __init__(self) -> None:
         self._frame: tuple[EgoRoute, float, RouteFrame] | None = None
         self._index: MapIndex | None = None
+        self._areas: tuple[tuple[object, ...], list[LineArea]] | None = None
 
     def route_frame(self, route: EgoRoute, params: DeciderParams) -> RouteFrame:
         """The frame of ``route`` relative to its first waypoint, reused while the same route
@@ -32,3 +35,15 @@ class DeciderMemo:
             return self._index
         self._index = MapIndex(msg)
         return self._index
+
+    def line_areas(
+        self, frame: RouteFrame, *, stop_lines: StopLines, lanes: dict[str, Lane], params: DeciderParams
+    ) -> list[LineArea]:
+        """The give-way lines along ``frame`` (``area.line_areas``), reused while the same
+        frame, stop lines, lanes and parameters come in."""
+        key = (frame, stop_lines, lanes, params)
+        if self._areas is not None and all(a is b for a, b in zip(self._areas[0], key, strict=True)):
+            return self._areas[1]
+        areas = line_areas(frame, stop_lines=stop_lines, lanes=lanes, params=params)
+        self._areas = (key, areas)
+        return areas

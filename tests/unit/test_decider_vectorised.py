@@ -325,3 +325,20 @@ def test_bounding_many_trajectories_at_once_cuts_each_as_alone():
     assert any(k < len(t) for k, t in zip(together, trajectories)) and any(
         k == len(t) for k, t in zip(together, trajectories)
     )
+
+
+def test_the_give_way_lines_along_a_route_are_kept_while_route_map_and_lines_are_the_same():
+    inputs = scenes.crowded(10, 1).inputs()
+    memo = DeciderMemo()
+    frame = memo.route_frame(inputs.route, P)
+    lanes = memo.map_index(inputs.lanes).lanes
+    kept = memo.line_areas(frame, stop_lines=inputs.stop_lines, lanes=lanes, params=P)
+    assert kept and memo.line_areas(frame, stop_lines=inputs.stop_lines, lanes=lanes, params=P) is kept
+    other = inputs.stop_lines.model_copy()
+    assert memo.line_areas(frame, stop_lines=other, lanes=lanes, params=P) is not kept
+    s_ego, _ = ego_on_route(frame, inputs.ego)
+    for s in (s_ego - 50.0, s_ego, s_ego + 40.0, s_ego + 400.0):
+        fresh = find_area(frame, s_ego=s, stop_lines=inputs.stop_lines, lanes=lanes, params=P, front=2.25)
+        reused = find_area(frame, s_ego=s, stop_lines=inputs.stop_lines, lanes=lanes, params=P, front=2.25,
+                           candidates=kept)
+        assert fresh == reused
