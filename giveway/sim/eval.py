@@ -258,10 +258,11 @@ def pipeline_settings(overrides: list[str]) -> dict[str, tuple[str, ...]]:
 
 class DecisionLog:
     """Every YieldDecision as one JSON line (giveway.sim.record.decision_line), tagged with
-    the episode that runs when it arrives."""
+    the episode that runs when it arrives: into the file ``path``, or kept for ``take``."""
 
-    def __init__(self, path: Path) -> None:
-        self._file = path.open("w")
+    def __init__(self, path: Path | None = None) -> None:
+        self._file = path.open("w") if path is not None else None
+        self._kept: list[str] = []
         self._lock = threading.Lock()
         self.episode = None
 
@@ -270,34 +271,41 @@ class DecisionLog:
             self.episode = episode
 
     def __call__(self, msg) -> None:
+        line = json.dumps(decision_line(msg, self.episode))
         with self._lock:
-            self._file.write(json.dumps(decision_line(msg, self.episode)) + "\n")
+            if self._file is not None:
+                self._file.write(line + "\n")
+            else:
+                self._kept.append(line)
+
+    def take(self) -> list[str]:
+        """The lines kept since the last ``take`` (none with a file)."""
+        with self._lock:
+            lines, self._kept = self._kept, []
+        return lines
 
     def close(self) -> None:
         with self._lock:
-            self._file.close()
+            if self._file is not None:
+                self._file.close()
 
 
 def _run_one(policy, episodes, *, params, outdir, workdir, noise, done, settings, decisions_path, jobs=1,
              mcap=(), ray=None):
-    if ray is not None:
+    if ray is not None or jobs > 1:
         if mcap:
-            raise RuntimeError("--record FILE.mcap records the one pipeline of a run without --ray")
-        from giveway.sim.ray_workers import run_on_ray
+            raise RuntimeError("--record FILE.mcap records the one pipeline of --jobs 1 without --ray")
+        from giveway.sim.workers import Job
 
-        return run_on_ray(
-            ray, policy, episodes, jobs, params=params, outdir=outdir, workdir=workdir, noise=noise,
-            settings=settings, done=done, decisions_path=decisions_path,
-        )
-    if jobs > 1:
-        if mcap:
-            raise RuntimeError("--record FILE.mcap records the one pipeline of --jobs 1")
+        job = Job.of(policy, episodes, params=params, outdir=outdir, workdir=workdir, noise=noise, settings=settings,
+                     decisions=decisions_path is not None)
+        if ray is not None:
+            from giveway.sim.ray_workers import run_on_ray
+
+            return run_on_ray(ray, job, jobs, done=done, decisions_path=decisions_path)
         from giveway.sim.workers import run_parallel
 
-        return run_parallel(
-            policy, episodes, jobs, params=params, outdir=outdir, workdir=workdir, noise=noise,
-            settings=settings, done=done, decisions_path=decisions_path,
-        )
+        return run_parallel(job, jobs, done=done, decisions_path=decisions_path)
     if policy != "giveway":
         return run_policy(policy, episodes, params, outdir, noise=noise, on_result=done)
     from giveway.sim.pipeline import PipelineLink

@@ -23,9 +23,7 @@ from typing import Any
 
 from giveway.sim import scenarios
 from giveway.sim.jobs import in_serial_order, merge_decision_lines, worker_count
-from giveway.sim.params import SimParams
 from giveway.sim.results import Result
-from giveway.sim.runner import stamp_bases
 from giveway.sim.scenarios import Scenario
 from giveway.sim.workers import EpisodeRunner, Job
 
@@ -39,38 +37,6 @@ def _ray() -> Any:
     except ImportError:
         raise RuntimeError("--ray needs Ray: pip install 'giveway[ray]'") from None
     return ray
-
-
-class DecisionLines:
-    """A worker's decisions as JSON lines kept in memory (giveway.sim.record.decision_line),
-    tagged with the episode that runs when each arrives; ``take`` hands over those so far."""
-
-    def __init__(self) -> None:
-        import threading
-
-        self._lines: list[str] = []
-        self._lock = threading.Lock()
-        self.episode = None
-
-    def started(self, episode) -> None:
-        with self._lock:
-            self.episode = episode
-
-    def __call__(self, msg) -> None:
-        import json
-
-        from giveway.sim.record import decision_line
-
-        with self._lock:
-            self._lines.append(json.dumps(decision_line(msg, self.episode)))
-
-    def take(self) -> list[str]:
-        with self._lock:
-            lines, self._lines = self._lines, []
-        return lines
-
-    def close(self) -> None:
-        pass
 
 
 def on_this_node(sc: Scenario, folder: Path) -> Scenario:
@@ -98,7 +64,9 @@ class EpisodeActor:
         for folder in (job.outdir, job.workdir):
             folder.mkdir(parents=True, exist_ok=True)
         self._here = Path(tempfile.mkdtemp(prefix=f"giveway-ray-job{k}-"))
-        self._log = DecisionLines() if job.decisions else None
+        from giveway.sim.eval import DecisionLog
+
+        self._log = DecisionLog() if job.decisions else None
         self._runner = EpisodeRunner(k, job, log=self._log)
         self._job = job
 
@@ -113,30 +81,15 @@ class EpisodeActor:
 
 
 def run_on_ray(
-    address: str,
-    policy: str,
-    episodes: list[Scenario],
-    jobs: int,
-    *,
-    params: SimParams,
-    outdir: Path,
-    workdir: Path,
-    noise: str,
-    settings: dict[str, tuple[str, ...]],
-    done: Callable[[Result], None],
-    decisions_path: str | None = None,
+    address: str, job: Job, jobs: int, *, done: Callable[[Result], None], decisions_path: str | None = None
 ) -> list[Result]:
-    """The episodes' results in the serial order, run on ``jobs`` actors of the Ray cluster at
+    """The job's results in the serial order, run on ``jobs`` actors of the Ray cluster at
     ``address`` (``local``: a Ray instance started for this run); ``done`` is called as each
     one finishes."""
     ray = _ray()
-    decisions = decisions_path is not None and policy == "giveway"
     # absolute paths: an actor's working folder is not this process's
-    absolute = [replace(sc, net=sc.net.resolve(), routes=sc.routes.resolve()) for sc in episodes]
-    job = Job(
-        policy, absolute, stamp_bases(len(episodes), params.bridge), params,
-        outdir.resolve(), workdir.resolve(), noise, settings, decisions,
-    )
+    episodes = [replace(sc, net=sc.net.resolve(), routes=sc.routes.resolve()) for sc in job.episodes]
+    job = replace(job, episodes=episodes, outdir=job.outdir.resolve(), workdir=job.workdir.resolve())
     n = worker_count(jobs, len(episodes))
     local = address == LOCAL
     if local:
@@ -159,7 +112,7 @@ def run_on_ray(
             ray.kill(actor)  # its pipeline's processes go with it (they die with their parent)
         if local:
             ray.shutdown()
-    if decisions and decisions_path is not None:
+    if job.decisions and decisions_path is not None:
         order = [(sc.name, sc.episode_seed) for sc in episodes]
         merged = merge_decision_lines(lines, order)
         Path(decisions_path).write_text("".join(line + "\n" for line in merged))

@@ -52,29 +52,28 @@ class Job:
     workdir: Path
     noise: str
     settings: dict[str, tuple[str, ...]]
-    decisions: bool  # write every YieldDecision into workdir/decisions/job<k>.jsonl
+    decisions: bool  # keep every YieldDecision of the giveway policy (workdir/decisions/job<k>.jsonl)
+
+    @classmethod
+    def of(
+        cls, policy: str, episodes: list[Scenario], *, params: SimParams, outdir: Path, workdir: Path, noise: str,
+        settings: dict[str, tuple[str, ...]], decisions: bool,
+    ) -> "Job":
+        """The job of a run: its episodes at the serial run's pipeline times; decisions kept
+        only where asked for and the policy is giveway's."""
+        return cls(
+            policy, list(episodes), stamp_bases(len(episodes), params.bridge), params,
+            outdir, workdir, noise, settings, decisions and policy == "giveway",
+        )
 
 
 def run_parallel(
-    policy: str,
-    episodes: list[Scenario],
-    jobs: int,
-    *,
-    params: SimParams,
-    outdir: Path,
-    workdir: Path,
-    noise: str,
-    settings: dict[str, tuple[str, ...]],
-    done: Callable[[Result], None],
-    decisions_path: str | None = None,
+    job: Job, jobs: int, *, done: Callable[[Result], None], decisions_path: str | None = None
 ) -> list[Result]:
-    """The episodes' results in the serial order; ``done`` is called as each one finishes.
-    ``decisions_path``: the giveway policy's decisions, as a serial run writes them."""
-    decisions = decisions_path is not None and policy == "giveway"
-    job = Job(
-        policy, list(episodes), stamp_bases(len(episodes), params.bridge), params,
-        outdir, workdir, noise, settings, decisions,
-    )
+    """The job's results in the serial order, on ``jobs`` worker processes; ``done`` is called
+    as each one finishes. ``decisions_path``: the giveway policy's decisions, as a serial run
+    writes them."""
+    episodes, workdir = job.episodes, job.workdir
     n = worker_count(jobs, len(episodes))
     ctx = mp.get_context("spawn")  # no fork of a process with threads (the progress bar's)
     tasks, answers = ctx.Queue(), ctx.Queue()
@@ -94,7 +93,7 @@ def run_parallel(
         _stop(procs, at_once=True)
         raise
     _stop(procs, at_once=False)
-    if decisions and decisions_path is not None:
+    if job.decisions and decisions_path is not None:
         _merge_decisions(workdir / "decisions", n, job.episodes, Path(decisions_path))
     return in_serial_order(finished, len(episodes))
 

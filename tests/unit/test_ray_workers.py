@@ -10,7 +10,8 @@ import pytest
 
 from giveway.schemas.samples import versioned_samples
 from giveway.sim import scenarios
-from giveway.sim.ray_workers import DecisionLines, _ray, on_this_node
+from giveway.sim.eval import DecisionLog
+from giveway.sim.ray_workers import _ray, on_this_node
 
 
 def test_a_scenario_whose_files_are_here_is_taken_as_it_is(tmp_path: Path) -> None:
@@ -45,7 +46,7 @@ def test_without_ray_installed_the_error_says_which_extra(monkeypatch) -> None:
 
 def test_decision_lines_are_handed_over_once_each() -> None:
     decision = versioned_samples()["YieldDecision", 1]
-    lines = DecisionLines()
+    lines = DecisionLog()  # no file: kept for take, as a Ray actor sends them back
     lines(decision)
     lines(decision)
     taken = lines.take()
