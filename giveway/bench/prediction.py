@@ -29,6 +29,14 @@ from giveway.services.prediction.reference import ReferencePredictor
 from giveway.testing.prediction_scenes import GridTraffic, grid_map
 
 
+def _positive_seconds(text: str) -> float:
+    """A duration [s] above 0 (the pause rate is a count over it)."""
+    value = float(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"{text} s: the busy loop must run for more than 0 s")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--agents", default="10,50,100,200", help="comma-separated agent counts")
     parser.add_argument("--particles", type=int, default=50, help="particles per track")
@@ -54,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--stall-seconds",
-        type=float,
+        type=_positive_seconds,
         default=2.0,
         help="[s] the busy loop that counts the machine's pauses before each agent count",
     )

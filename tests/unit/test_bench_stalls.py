@@ -29,3 +29,16 @@ def test_hit_share_is_the_chance_of_at_least_one_pause_within_a_cycle():
 def test_a_quiet_probe_reports_no_pause():
     stalls = Stalls(seconds=1.0, gaps_ms=[])
     assert stalls.per_second == 0.0 and stalls.summary()["pause_max_ms"] == 0.0
+
+
+@pytest.mark.parametrize("seconds", ["0", "-1", "nan"])
+def test_the_prediction_bench_refuses_a_busy_loop_of_no_time(seconds, capsys):
+    import argparse
+
+    from giveway.bench import prediction
+
+    parser = argparse.ArgumentParser()
+    prediction.add_arguments(parser)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--stall-seconds", seconds])
+    assert "more than 0 s" in capsys.readouterr().err
