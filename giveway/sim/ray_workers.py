@@ -15,6 +15,7 @@ node sees. The decisions (``--decisions``) come back with each result; SUMO's ou
 Every node needs this package with the ``ray`` extra installed and SUMO on its PATH.
 """
 
+import shutil
 import tempfile
 from collections.abc import Callable
 from dataclasses import replace
@@ -76,7 +77,11 @@ class EpisodeActor:
         return result, self._log.take() if self._log is not None else []
 
     def close(self) -> list[str]:
-        self._runner.close()
+        """The pipeline stopped and the scenarios built here removed; the last decisions."""
+        try:
+            self._runner.close()
+        finally:
+            shutil.rmtree(self._here, ignore_errors=True)
         return self._log.take() if self._log is not None else []
 
 
