@@ -1,13 +1,18 @@
 """What the decision derives from its latched inputs and reuses across cycles: the route
-frame of the route message, the index of the map message and the give-way lines along the
-route, each kept while the same message objects come in. The messages are immutable, so
-reusing them changes no result."""
+frame of the route message, the index of the map message, the give-way lines along the
+route and ego's speed envelope along it, each kept while the same message objects come in.
+The messages are immutable, so reusing them changes no result."""
+
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from giveway.schemas.v1 import EgoRoute, Lane, MapLanes, StopLines
 from giveway.services.yield_decider.area import LineArea, line_areas
 from giveway.services.yield_decider.map_index import MapIndex
 from giveway.services.yield_decider.params import DeciderParams
 from giveway.services.yield_decider.route_frame import RouteFrame, route_frame
+
+T = TypeVar("T")
 
 
 class DeciderMemo:
@@ -17,7 +22,7 @@ class DeciderMemo:
     def __init__(self) -> None:
         self._frame: tuple[EgoRoute, float, RouteFrame] | None = None
         self._index: MapIndex | None = None
-        self._areas: tuple[tuple[object, ...], list[LineArea]] | None = None
+        self._kept: dict[str, tuple[tuple[object, ...], tuple, Any]] = {}
 
     def route_frame(self, route: EgoRoute, params: DeciderParams) -> RouteFrame:
         """The frame of ``route`` relative to its first waypoint, reused while the same route
@@ -41,9 +46,18 @@ class DeciderMemo:
     ) -> list[LineArea]:
         """The give-way lines along ``frame`` (``area.line_areas``), reused while the same
         frame, stop lines, lanes and parameters come in."""
-        key = (frame, stop_lines, lanes, params)
-        if self._areas is not None and all(a is b for a, b in zip(self._areas[0], key, strict=True)):
-            return self._areas[1]
-        areas = line_areas(frame, stop_lines=stop_lines, lanes=lanes, params=params)
-        self._areas = (key, areas)
-        return areas
+        return self.kept(
+            "line_areas",
+            (frame, stop_lines, lanes, params),
+            lambda: line_areas(frame, stop_lines=stop_lines, lanes=lanes, params=params),
+        )
+
+    def kept(self, name: str, inputs: tuple[object, ...], make: Callable[[], T], *, values: tuple = ()) -> T:
+        """``make()``, reused under ``name`` while the same objects ``inputs`` (the very objects:
+        messages, the frame, the parameters) and equal ``values`` come in."""
+        hit = self._kept.get(name)
+        if hit is not None and hit[1] == values and all(a is b for a, b in zip(hit[0], inputs, strict=True)):
+            return hit[2]
+        made = make()
+        self._kept[name] = (inputs, values, made)
+        return made

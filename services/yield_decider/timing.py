@@ -9,6 +9,7 @@ import numpy as np
 
 from giveway.schemas.v1 import EgoState, Lane
 from giveway.services.yield_decider.inputs import DeciderState
+from giveway.services.yield_decider.memo import DeciderMemo
 from giveway.services.yield_decider.params import DeciderParams
 from giveway.services.yield_decider.route_frame import RouteFrame
 
@@ -33,6 +34,7 @@ def arrival_times(
     s_end: float,
     lanes: dict[str, Lane],
     params: DeciderParams,
+    memo: DeciderMemo | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Ego's time cost t_n to every route waypoint up to ``s_end`` if it went now, and its
     speed there: from its speed, accelerating at ``ego_acceleration`` up to each lane's
@@ -51,15 +53,13 @@ def arrival_times(
     if k0 >= len(frame.s):
         return out, speeds
     s = frame.s[k0:k1]
-    cap = [
-        min(lanes[i].speed_limit if i in lanes else params.ego_max_speed, params.ego_max_speed)
-        for i in frame.lane_ids[k0:k1]
-    ]
+
+    def make() -> list[float]:
+        return speed_envelope(frame, k1=k1, lanes=lanes, params=params)
+
+    kept = make() if memo is None else memo.kept("speed_envelope", (frame, lanes, params), make, values=(k1,))
+    envelope = kept[k0:k1]
     a2, b2 = 2.0 * params.ego_acceleration, 2.0 * params.comfort_deceleration
-    # the fastest ego may be at each waypoint and still brake to every lower limit after it
-    envelope = list(cap)
-    for k in range(len(envelope) - 2, -1, -1):
-        envelope[k] = min(envelope[k], math.sqrt(envelope[k + 1] ** 2 + b2 * (s[k + 1] - s[k])))
     t, v, last = 0.0, max(speed, 0.0), s_ego
     times, vs = [], []
     for sk, bound in zip(s.tolist(), envelope, strict=True):
@@ -75,6 +75,23 @@ def arrival_times(
     out[k0:k1] = times
     speeds[k0:k1] = vs
     return out, speeds
+
+
+def speed_envelope(frame: RouteFrame, *, k1: int, lanes: dict[str, Lane], params: DeciderParams) -> list[float]:
+    """[m/s] the fastest ego may be at each route waypoint before ``k1`` and still brake at
+    ``comfort_deceleration`` to every lower limit after it up to ``k1``: each lane's speed
+    limit (at most ``ego_max_speed``), lowered from the end backwards. A waypoint's value
+    depends only on the waypoints after it, so any slice of it ending at ``k1`` is that
+    slice's own envelope."""
+    cap = [
+        min(lanes[i].speed_limit if i in lanes else params.ego_max_speed, params.ego_max_speed)
+        for i in frame.lane_ids[:k1]
+    ]
+    s, b2 = frame.s[:k1], 2.0 * params.comfort_deceleration
+    envelope = list(cap)
+    for k in range(len(envelope) - 2, -1, -1):
+        envelope[k] = min(envelope[k], math.sqrt(envelope[k + 1] ** 2 + b2 * (s[k + 1] - s[k])))
+    return envelope
 
 
 def start_delay(state: DeciderState, now: float, params: DeciderParams) -> float:
@@ -104,7 +121,9 @@ def ego_view(
 ) -> EgoView:
     """Ego's time costs up to ``s_end`` (the end of the conflict zone), started later by what
     is left of the start delay."""
-    arrival, speed = arrival_times(frame, s_ego=s_ego, speed=ego.speed, s_end=s_end, lanes=lanes, params=params)
+    arrival, speed = arrival_times(
+        frame, s_ego=s_ego, speed=ego.speed, s_end=s_end, lanes=lanes, params=params, memo=state.memo
+    )
     delay = start_delay(state, now, params)
     if delay > 0.0:
         arrival = arrival + delay

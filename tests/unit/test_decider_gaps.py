@@ -223,3 +223,24 @@ def test_a_car_at_its_own_line_is_taken_to_wait_only_if_ego_does_not_give_way_to
         d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
         yielded[over_ego] = 30 in getattr(d.decision, "yield_to", [])
     assert yielded == {None: False, ("in_1",): False, ("in_1", "in_2"): True}
+
+
+def test_the_kept_speed_envelope_gives_the_same_times_as_one_computed_each_cycle():
+    sc = scenes.highway_merge()
+    inputs = sc.inputs()
+    memo = DeciderMemo()
+    frame = memo.route_frame(inputs.route, P)
+    s_ego, _ = ego_on_route(frame, inputs.ego)
+    lanes = memo.map_index(inputs.lanes).lanes
+    lanes = {**lanes, "m2": lanes["m2"].model_copy(update={"speed_limit": 8.0})}
+    for ds, speed, s_end in [(0.0, 12.0, 60.0), (5.0, 9.0, 55.0), (11.0, 0.0, 49.0), (11.0, 3.0, 80.0)]:
+        kw = dict(s_ego=s_ego + ds, speed=speed, s_end=s_ego + s_end, lanes=lanes, params=P)
+        fresh = arrival_times(frame, **kw)
+        kept = arrival_times(frame, memo=memo, **kw)
+        assert np.array_equal(fresh[0], kept[0]) and np.array_equal(fresh[1], kept[1])
+    # the memo keeps a value while the same objects and equal values come in
+    made = []
+    for inputs_, values in [((frame, lanes, P), (5,)), ((frame, lanes, P), (5,)), ((frame, dict(lanes), P), (5,)),
+                            ((frame, lanes, P), (6,))]:
+        memo.kept("probe", inputs_, lambda: made.append(1) or len(made), values=values)
+    assert len(made) == 3
