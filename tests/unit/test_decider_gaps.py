@@ -150,16 +150,20 @@ def test_a_crossing_car_is_judged_by_the_crossing_window(impl):
     assert kinds == {(0.2, 0.2): False, (6.0, 0.2): False, (0.2, 6.0): True, (6.0, 6.0): True}
 
 
-def test_ego_is_modelled_braking_comfortably_to_a_lower_limit_ahead():
-    # A turn's lane at 8 m/s after the ramp: ego at 12 m/s must be at 8 m/s where it starts
-    # and slows at comfort_deceleration before it, not at the lane's first waypoint.
-    sc = scenes.highway_merge()
-    inputs = sc.inputs()
+def _merge_with_a_slow_turn():
+    """The highway merge's route frame, ego on it, and its lanes with the turn lane m2 at 8 m/s."""
+    inputs = scenes.highway_merge().inputs()
     memo = DeciderMemo()
     frame = memo.route_frame(inputs.route, P)
     s_ego, _ = ego_on_route(frame, inputs.ego)
     lanes = memo.map_index(inputs.lanes).lanes
-    lanes = {**lanes, "m2": lanes["m2"].model_copy(update={"speed_limit": 8.0})}
+    return memo, frame, s_ego, {**lanes, "m2": lanes["m2"].model_copy(update={"speed_limit": 8.0})}
+
+
+def test_ego_is_modelled_braking_comfortably_to_a_lower_limit_ahead():
+    # A turn's lane at 8 m/s after the ramp: ego at 12 m/s must be at 8 m/s where it starts
+    # and slows at comfort_deceleration before it, not at the lane's first waypoint.
+    memo, frame, s_ego, lanes = _merge_with_a_slow_turn()
     params = with_params(ego_max_speed=22.2)
     t, v = arrival_times(frame, s_ego=s_ego, speed=12.0, s_end=s_ego + 60.0, lanes=lanes, params=params)
     s_turn = frame.s[np.argmax(np.array(frame.lane_ids) == "m2")]
@@ -226,13 +230,7 @@ def test_a_car_at_its_own_line_is_taken_to_wait_only_if_ego_does_not_give_way_to
 
 
 def test_the_kept_speed_envelope_gives_the_same_times_as_one_computed_each_cycle():
-    sc = scenes.highway_merge()
-    inputs = sc.inputs()
-    memo = DeciderMemo()
-    frame = memo.route_frame(inputs.route, P)
-    s_ego, _ = ego_on_route(frame, inputs.ego)
-    lanes = memo.map_index(inputs.lanes).lanes
-    lanes = {**lanes, "m2": lanes["m2"].model_copy(update={"speed_limit": 8.0})}
+    memo, frame, s_ego, lanes = _merge_with_a_slow_turn()
     for ds, speed, s_end in [(0.0, 12.0, 60.0), (5.0, 9.0, 55.0), (11.0, 0.0, 49.0), (11.0, 3.0, 80.0)]:
         kw = dict(s_ego=s_ego + ds, speed=speed, s_end=s_ego + s_end, lanes=lanes, params=P)
         fresh = arrival_times(frame, **kw)
