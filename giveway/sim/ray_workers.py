@@ -69,11 +69,10 @@ class EpisodeActor:
 
         self._log = DecisionLog() if job.decisions else None
         self._runner = EpisodeRunner(k, job, log=self._log)
-        self._job = job
 
     def run(self, i: int) -> tuple[Result, list[str]]:
         """Episode ``i``'s result and the decisions since the last episode's."""
-        result = self._runner.run(i, on_this_node(self._job.episodes[i], self._here))
+        result = self._runner.run(i, on_this_node(self._runner.job.episodes[i], self._here))
         return result, self._log.take() if self._log is not None else []
 
     def close(self) -> list[str]:

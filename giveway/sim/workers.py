@@ -169,7 +169,7 @@ def work(k: int, parent: int, job: Job, tasks: Any, answers: Any) -> None:
     signal.signal(signal.SIGTERM, _stop_once)
     processes.exit_with_parent(parent)
     log = None
-    if job.decisions and job.policy == "giveway":
+    if job.decisions:
         from giveway.sim.eval import DecisionLog
 
         (job.workdir / "decisions").mkdir(parents=True, exist_ok=True)

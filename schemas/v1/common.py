@@ -29,7 +29,8 @@ MAX_ROUTE_WAYPOINTS = 20_000
 # are many check them together, in one pass over all items, instead of item by item; where
 # that finds a problem the reader validates again without it, item by item, which raises
 # the problem where it is. Building a model in Python checks item by item as always.
-DECODE_CONTEXT = {"giveway.bulk": True}
+BULK_CHECKS = "giveway.bulk"
+DECODE_CONTEXT = {BULK_CHECKS: True}
 
 MAX_AGENTS = 1_000
 MAX_MODES = 16

@@ -30,7 +30,7 @@ from pydantic import (
 from pydantic_core import core_schema
 
 from giveway.schemas.v1.common import (
-    DECODE_CONTEXT,
+    BULK_CHECKS,
     MAX_AGENTS,
     MAX_MODES,
     MAX_TRAJECTORY_POINTS,
@@ -77,10 +77,7 @@ def _points(value: Any) -> np.ndarray:
 
 def _bulk(info: ValidationInfo) -> bool:
     context = info.context
-    return context is not None and context.get(_BULK_KEY, False)
-
-
-_BULK_KEY = next(iter(DECODE_CONTEXT))
+    return context is not None and context.get(BULK_CHECKS, False)
 
 
 def _points_or_packed(value: Any, info: ValidationInfo) -> np.ndarray | bytes:
@@ -187,9 +184,7 @@ class PredictedObjects(Message):
             _check_sums(self.objects, modes)
             points, lens = _unpacked(modes)
         else:
-            trajectories = [m.trajectory for m in modes]
-            points = np.concatenate(trajectories)
-            lens = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories))
+            points, lens = _joined([m.trajectory for m in modes])
         problem = _first_bad_point(points, lens)
         if problem is not None:
             k, row, what = problem
@@ -217,16 +212,19 @@ def _unpacked(modes: list[Mode]) -> tuple[np.ndarray, np.ndarray]:
         points = np.frombuffer(b"".join(trajectories), dtype=_DTYPE).reshape(-1, len(POINT_FIELDS))
         lens = np.fromiter(map(len, trajectories), dtype=np.int64, count=len(trajectories)) // POINT_BYTES
     else:
-        arrays = [_points(t) if type(t) is bytes else t for t in trajectories]
-        points = np.concatenate(arrays)
+        points, lens = _joined([_points(t) if type(t) is bytes else t for t in trajectories])
         points.flags.writeable = False
-        lens = np.fromiter(map(len, arrays), dtype=np.int64, count=len(arrays))
     ends = np.cumsum(lens).tolist()
     start = 0
     for m, end in zip(modes, ends, strict=True):
         m.__dict__["trajectory"] = points[start:end]  # a frozen model: set once, while validating
         start = end
     return points, lens
+
+
+def _joined(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The (n, 5) arrays one after the other in one new array, and each one's row count."""
+    return np.concatenate(arrays), np.fromiter(map(len, arrays), dtype=np.int64, count=len(arrays))
 
 
 def _first_bad_point(points: np.ndarray, lens: np.ndarray) -> tuple[int, int, str] | None:

@@ -16,30 +16,23 @@ T = TypeVar("T")
 
 
 class DeciderMemo:
-    """The last route frame and the last map index; carried by ``DeciderState``, so whoever
-    holds the state (the node) owns them."""
+    """What the decision derived last from its latched inputs (``kept``); carried by
+    ``DeciderState``, so whoever holds the state (the node) owns it."""
 
     def __init__(self) -> None:
-        self._frame: tuple[EgoRoute, float, RouteFrame] | None = None
-        self._index: MapIndex | None = None
         self._kept: dict[str, tuple[tuple[object, ...], tuple, Any]] = {}
 
     def route_frame(self, route: EgoRoute, params: DeciderParams) -> RouteFrame:
         """The frame of ``route`` relative to its first waypoint, reused while the same route
         message comes in: the route is latched and changes far less often than the cycle runs."""
-        if self._frame is not None and self._frame[0] is route and self._frame[1] == params.route_spacing:
-            return self._frame[2]
         x0, y0, _ = route.waypoints[0]
-        frame = route_frame(route, (x0, y0), params)
-        self._frame = (route, params.route_spacing, frame)
-        return frame
+        return self.kept(
+            "route_frame", (route,), lambda: route_frame(route, (x0, y0), params), values=(params.route_spacing,)
+        )
 
     def map_index(self, msg: MapLanes) -> MapIndex:
         """The index of ``msg``, reused while the same message object comes in."""
-        if self._index is not None and self._index.msg is msg:
-            return self._index
-        self._index = MapIndex(msg)
-        return self._index
+        return self.kept("map_index", (msg,), lambda: MapIndex(msg))
 
     def line_areas(
         self, frame: RouteFrame, *, stop_lines: StopLines, lanes: dict[str, Lane], params: DeciderParams

@@ -23,7 +23,7 @@ def choose(
     state: DeciderState,
     params: DeciderParams,
     now: float,
-    omitted: dict[str, int] | None = None,
+    omitted: dict[str, int],
 ) -> tuple[Variant, DeciderState]:
     """The variant for the area and the state after it: past the pass-judge line ego goes
     (or yields in an emergency), otherwise it yields to colliders, holds, or is clear."""
@@ -33,7 +33,7 @@ def choose(
         stop_line_kind=line.kind,
         distance_to_stop_line=area.distance,
         agents=agents,
-        omitted=omitted or {},
+        omitted=omitted,
     )
     colliders = [a for a in agents if a.verdict == "collision"]
     min_ttc = min((a.ttc for a in colliders if a.ttc is not None), default=None)

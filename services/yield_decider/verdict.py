@@ -3,8 +3,10 @@ from filter 1 and the path results, and the leader among the route followers."""
 
 import math
 from collections.abc import Sequence
+from typing import get_args
 
 from giveway.schemas.v1 import AgentVerdict, EgoState, Leader
+from giveway.schemas.v1.decision import FilteredVerdict
 from giveway.schemas.v2 import PredictedObject
 from giveway.services.yield_decider.agent_paths import Path
 from giveway.services.yield_decider.evaluator import FollowerResult, PathResult
@@ -41,7 +43,7 @@ def agent_verdict(
 
 
 # What a filter removed: counted in the decision's ``omitted`` unless listed on request.
-FILTERED = frozenset(("route_follower", "enters_before_stop_line", "no_intersection"))
+FILTERED = frozenset(get_args(FilteredVerdict))
 
 # An agent's verdict over its modes: (verdict, the mode and the result it rests on)
 Classified = tuple[str, int | None, PathResult | None]
