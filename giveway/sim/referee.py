@@ -125,13 +125,16 @@ class Monitor:
     )  # vehicle -> (time, accel, what it saw: speed, leader and gap, so a reader can tell why)
     unnecessary_stops: list[float] = field(default_factory=list)
     justified_stops: list[float] = field(default_factory=list)
+    priority: set[str] = field(default_factory=set)  # vehicles seen on a foe approach of an area
     _stopped: bool = False
 
     def _close_behind_ego(self, other: Other) -> bool:
-        """Following ego closely enough that ego is why it brakes: a car far behind ego
-        (seen: 49 m at 6.8 m/s, yielding at its own entry of a roundabout) brakes for
-        something else."""
-        if other.leader != self.ego or other.leader_gap is None:
+        """Priority traffic following ego closely enough that ego is why it brakes: ego
+        merged in front of it. A car far behind ego (seen: 49 m at 6.8 m/s, yielding at its
+        own entry of a roundabout) brakes for something else; a car that never had priority
+        over ego (seen: one entering a roundabout behind circulating ego, from a later
+        entry where it gives way to ego) brakes for its own merge."""
+        if other.leader != self.ego or other.leader_gap is None or other.id not in self.priority:
             return False
         return other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
 
@@ -176,6 +179,7 @@ class Monitor:
             return
         p = self.params
         by_id = {o.id: o for o in others}
+        self._note_priority(others)
         for area in self.areas:
             inside = area.stop_s <= ego_s <= area.exit_s + p.area_exit_distance
             if inside:
@@ -199,6 +203,14 @@ class Monitor:
                         self.unnecessary_stops.append(t)
                     break
         self._stopped = stopped
+
+    def _note_priority(self, others: list[Other]) -> None:
+        """Remember every vehicle seen approaching or crossing an area through a foe link:
+        the traffic ego gives way to, before and after ego merges in front of it."""
+        for area in self.areas:
+            for o in others:
+                if o.lane in area.foe_internal or self._on_foe_link(area, o):
+                    self.priority.add(o.id)
 
     def _within_gap(self, area: Area, o: Other) -> bool:
         if o.lane in area.foe_internal:

@@ -152,10 +152,24 @@ def test_a_car_turning_off_through_a_link_that_does_not_meet_ego_is_not_disturbe
     assert list(m.disturbed) == ["p"]
 
 
-def test_a_car_behind_ego_is_disturbed_only_within_the_headway():
+def test_priority_traffic_behind_ego_is_disturbed_only_within_the_headway():
     area = referee.Area("J", 100.0, 110.0, frozenset({"main"}), frozenset({":J_1_0"}), "minor")
     m = referee.Monitor(RefereeParams(), [area], "ego")
-    # both follow ego on an edge the referee does not watch; 10 m at 8 m/s is 1.25 s, 49 m is 6 s
+    # before ego merges: "near" and "far" come along the priority road, "later" is elsewhere
+    m.update(
+        1.0,
+        90.0,
+        6.0,
+        False,
+        [
+            _other("near", "main", "main_0", 20.0, 100.0, 8.0, 0.0),
+            _other("far", "main", "main_0", 5.0, 100.0, 8.0, 0.0),
+            _other("later", "other", "other_0", 50.0, 100.0, 8.0, 0.0),
+        ],
+    )
+    assert m.disturbed == {} and m.priority == {"near", "far"}
+    # all follow ego on an edge the referee does not watch; 10 m at 8 m/s is 1.25 s, 49 m is 6 s;
+    # "later" joined ego's road behind it from a link that never had priority over ego
     m.update(
         3.0,
         112.0,
@@ -164,6 +178,7 @@ def test_a_car_behind_ego_is_disturbed_only_within_the_headway():
         [
             _other("near", "out", "out_0", 5.0, 100.0, 8.0, -4.0, "ego", 10.0),
             _other("far", "ring", "ring_0", 5.0, 100.0, 8.0, -4.5, "ego", 49.0),
+            _other("later", "out", "out_0", 2.0, 100.0, 8.0, -4.5, "ego", 6.0),
         ],
     )
     assert list(m.disturbed) == ["near"]
