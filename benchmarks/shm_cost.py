@@ -119,7 +119,8 @@ def main() -> None:
                 "lost": sum(args.count - r[2] for r in rs),
             }
             print(f"{size} B, {name}: publisher {row[name]['publisher_ms']:.3f} ms, subscriber "
-                  f"{row[name]['subscriber_ms']:.3f} ms CPU per message (medians of {len(rs)}), lost {row[name]['lost']}")
+                  f"{row[name]['subscriber_ms']:.3f} ms CPU per message (medians of {len(rs)}),"
+                  f" lost {row[name]['lost']}")
         out[str(size)] = row
     print(json.dumps(out))
 

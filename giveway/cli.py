@@ -13,8 +13,14 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("giveway.sim.demo", "closed-loop demo: router, four services and SUMO on the default roundabout"),
     "eval": ("giveway.sim.eval", "run a scenario suite or your own SUMO network and judge every episode"),
-    "tune": ("giveway.sim.tune", "search the decider's and FSM's parameters with Optuna on generated-train, write them as YAML"),
-    "scenario": ("giveway.sim.scenario_cli", "list a suite's scenarios, show one generated give-way area (drawn parameters, PNG)"),
+    "tune": (
+        "giveway.sim.tune",
+        "search the decider's and FSM's parameters with Optuna on generated-train, write them as YAML",
+    ),
+    "scenario": (
+        "giveway.sim.scenario_cli",
+        "list a suite's scenarios, show one generated give-way area (drawn parameters, PNG)",
+    ),
     "replay": ("giveway.replay.cli", "drive recorded traffic on a Lanelet2 map through the services and judge it"),
     "bridge": ("giveway.sim.bridge_cli", "the SUMO bridge process (ego state, route, objects <-> behaviour)"),
     "map": ("giveway.services.map.cli", "map service: serve a Lanelet2/SUMO/YAML map, inspect a map, route"),

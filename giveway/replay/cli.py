@@ -40,10 +40,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", type=Path, metavar="FILE.mcap",
                    help="every stream of the giveway policy's runs as on the wire (giveway record / play)")
     p.add_argument("--noise", default="none", metavar="PROFILE",
-                   help="the others through a perception noise profile of the closed loop (sim.yaml: none, mild, harsh, urban)")
+                   help="the others through a perception noise profile of the closed loop"
+                   " (sim.yaml: none, mild, harsh, urban)")
     p.add_argument("--seed", type=int, default=1, help="the noise's seed (each run's: from it and the ego track)")
     p.add_argument("--report", type=Path, metavar="DIR",
-                   help="the explaining figure of every giveway run: DIR/runs/track-<id>.png (drawn from --record's file, else DIR/giveway.mcap)")
+                   help="the explaining figure of every giveway run: DIR/runs/track-<id>.png"
+                   " (drawn from --record's file, else DIR/giveway.mcap)")
     p.add_argument("--decisions", type=Path, metavar="FILE.jsonl",
                    help="every YieldDecision of the giveway policy's runs as a JSON line, tagged with the run")
 
@@ -223,7 +225,9 @@ def _perception(args, setting: Setting, track_id: int) -> RecordedPerception | N
     """The others through ``--noise`` (None for ``none``: as recorded, every one of them)."""
     if setting.noise is None:
         return None
-    return RecordedPerception(setting.noise, fov=setting.bridge.fov_range, seed=run_seed(args.seed, track_id), step=setting.dt)
+    return RecordedPerception(
+        setting.noise, fov=setting.bridge.fov_range, seed=run_seed(args.seed, track_id), step=setting.dt
+    )
 
 
 def _one(case, recording, lanes, setting, params, args, *, link, stamp, health) -> dict:

@@ -17,7 +17,8 @@ def line(msg: YieldDecision, run: tuple[int, float] | None) -> dict[str, Any]:
     if run is None:
         return {"track": None, "t": None, "message": msg.model_dump(mode="json")}
     track, base = run
-    return {"track": track, "t": round(msg.source_stamp - base - WARMUP_LEAD, 3), "message": msg.model_dump(mode="json")}
+    t = round(msg.source_stamp - base - WARMUP_LEAD, 3)
+    return {"track": track, "t": t, "message": msg.model_dump(mode="json")}
 
 
 class ReplayDecisionLog:

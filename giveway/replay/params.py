@@ -20,7 +20,9 @@ class ReplayParams(YamlParams):
     )
     stopped_speed: float = Field(ge=0.0, description="[m/s] at or below: standing, for the collision kinds")
     stop_speed: float = Field(gt=0.0, description="[m/s] below this before a stop line counts as stopped")
-    stop_window: float = Field(gt=0.0, description="[m] before a stop line where the stop must happen (ego's front bumper in it)")
+    stop_window: float = Field(
+        gt=0.0, description="[m] before a stop line where the stop must happen (ego's front bumper in it)"
+    )
     past_line: float = Field(
         ge=0.0, description="[m] a vehicle standing with its front up to this past an all-way-stop line is at it"
     )

@@ -48,7 +48,9 @@ def stop_handler(
     return handler
 
 
-def install(stop: threading.Event, *, limit: float = CLOSE_LIMIT, on_force: Callable[[int], None] | None = None) -> None:
+def install(
+    stop: threading.Event, *, limit: float = CLOSE_LIMIT, on_force: Callable[[int], None] | None = None
+) -> None:
     """``stop_handler`` for SIGINT and SIGTERM; only the main thread can install handlers."""
     handler = stop_handler(stop, limit=limit, on_force=on_force)
     for sig in STOP_SIGNALS:

@@ -12,8 +12,8 @@ from pathlib import Path
 import jsonschema
 import msgpack
 import pytest
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from conftest import as_json
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
 
 from giveway.record.channels import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_name, stream_of_key

@@ -34,7 +34,9 @@ def scene(tmp_path_factory):
 
 
 def replay(folder: Path, *args: str) -> subprocess.CompletedProcess:
-    argv = ["replay", "--map", str(folder / "map.osm"), "--origin", ORIGIN, "--tracks", str(folder / "tracks.csv"), *args]
+    argv = [
+        "replay", "--map", str(folder / "map.osm"), "--origin", ORIGIN, "--tracks", str(folder / "tracks.csv"), *args
+    ]
     return subprocess.run(
         [sys.executable, "-m", "giveway.cli", *argv], capture_output=True, text=True, timeout=600, cwd=folder
     )

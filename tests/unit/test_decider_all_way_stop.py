@@ -112,7 +112,8 @@ def test_sides_and_turn_texts() -> None:
     assert arrival.side_of(south, west) == "left"
     assert arrival.side_of(south, north) == "oncoming"
     assert arrival.front_past(south, 1.75, -8.5, 4.5) == pytest.approx(-0.25)
-    assert set(arrival.junction_lines(south, scenes.StopLines(map_id="m", content_hash="h" * 8, stop_lines=sc.stop_lines), P)) == {"in_1", "in_2", "in_3"}
+    lines = scenes.StopLines(map_id="m", content_hash="h" * 8, stop_lines=sc.stop_lines)
+    assert set(arrival.junction_lines(south, lines, P)) == {"in_1", "in_2", "in_3"}
 
 
 def test_a_new_line_starts_a_new_book() -> None:
@@ -135,9 +136,10 @@ def test_a_car_moving_off_its_line_after_its_stop_is_going_and_stays_in_the_book
         (T0 + 1.0, scene(agents=[(40, EAST, {"back": 1.5, "speed": 2.0})], t=T0 + 1.0)),
     ])
     assert s.arrivals.agents == ((40, T0),)
-    turn = arrival.turns(s.arrivals, ego_line=scenes.all_way_stop().stop_lines[0],
-                         lines=arrival.junction_lines(scenes.all_way_stop().stop_lines[0], scene(agents=[]).inputs().stop_lines, P),
-                         objects=scene(agents=[(40, EAST, {"back": 1.5, "speed": 2.0})]).agents, params=P, now=T0 + 1.1)[0][0]
+    ego_line = scenes.all_way_stop().stop_lines[0]
+    lines = arrival.junction_lines(ego_line, scene(agents=[]).inputs().stop_lines, P)
+    moving = scene(agents=[(40, EAST, {"back": 1.5, "speed": 2.0})]).agents
+    turn = arrival.turns(s.arrivals, ego_line=ego_line, lines=lines, objects=moving, params=P, now=T0 + 1.1)[0][0]
     assert turn.turn == "going"
 
 
@@ -146,7 +148,9 @@ def test_a_car_over_its_line_never_seen_to_stop_is_a_violator_unless_it_can_stil
     # front 0.75 m over its line: 1.25 m of room to stop within standing_past_line
     sc = scene(agents=[(40, EAST, {"back": 1.5, "speed": speed})])
     lines = arrival.junction_lines(sc.stop_lines[0], sc.inputs().stop_lines, P)
-    [got], _ = arrival.turns(arrival.Arrivals(ego=T0), ego_line=sc.stop_lines[0], lines=lines, objects=sc.agents, params=P, now=T0)
+    [got], _ = arrival.turns(
+        arrival.Arrivals(ego=T0), ego_line=sc.stop_lines[0], lines=lines, objects=sc.agents, params=P, now=T0
+    )
     assert got.turn == turn, got
 
 
@@ -155,5 +159,7 @@ def test_a_car_standing_past_its_line_on_the_lane_after_it_is_still_at_its_line(
     sc.agents[0] = sc.agents[0].model_copy(update={"lane_ids": ["j_1_s"]})  # matched to the junction lane
     lines = arrival.junction_lines(sc.stop_lines[0], sc.inputs().stop_lines, P, lanes=sc.lanes)
     assert lines["j_1_s"].lane == "in_1" and lines["in_1"].lane == "in_1"
-    [got], book = arrival.turns(arrival.Arrivals(), ego_line=sc.stop_lines[0], lines=lines, objects=sc.agents, params=P, now=T0)
+    [got], book = arrival.turns(
+        arrival.Arrivals(), ego_line=sc.stop_lines[0], lines=lines, objects=sc.agents, params=P, now=T0
+    )
     assert got.turn == "first" and book.agents == ((40, T0),)

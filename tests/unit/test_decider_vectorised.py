@@ -322,8 +322,8 @@ def test_bounding_many_trajectories_at_once_cuts_each_as_alone():
         trajectories.append(pts)
     together = agent_paths.bounded(trajectories, ego, P)
     assert together == [agent_paths.bounded([t], ego, P)[0] for t in trajectories]
-    assert any(k < len(t) for k, t in zip(together, trajectories)) and any(
-        k == len(t) for k, t in zip(together, trajectories)
+    assert any(k < len(t) for k, t in zip(together, trajectories, strict=True)) and any(
+        k == len(t) for k, t in zip(together, trajectories, strict=True)
     )
 
 
