@@ -43,9 +43,12 @@ GC_YOUNG_THRESHOLD = 20_000
 def settle_gc() -> None:
     """Exempt everything alive now from the cyclic garbage collector's later passes. Each
     full pass otherwise walks all long-lived state again, a 20-40 ms pause inside some
-    cycle's answer every few cycles (the e2e p99). Collects first, so no garbage is
-    exempted; what is exempted is still freed by reference counting when dropped. Also
-    spaces young collections out (GC_YOUNG_THRESHOLD)."""
+    cycle's answer every few cycles (the e2e p99). What an earlier call exempted goes back
+    to the collector first: the state it held then (a map, a route) may be garbage now, and
+    in reference cycles, which only the collector frees (without this, every map a service
+    was given stayed in memory). Collects, so no garbage is exempted. Also spaces young
+    collections out (GC_YOUNG_THRESHOLD)."""
+    gc.unfreeze()
     gc.collect()
     gc.freeze()
     gc.set_threshold(GC_YOUNG_THRESHOLD, *gc.get_threshold()[1:])
