@@ -45,9 +45,8 @@ def settle_gc() -> None:
     full pass otherwise walks all long-lived state again, a 20-40 ms pause inside some
     cycle's answer every few cycles (the e2e p99). What an earlier call exempted goes back
     to the collector first: the state it held then (a map, a route) may be garbage now, and
-    in reference cycles, which only the collector frees (without this, every map a service
-    was given stayed in memory). Collects, so no garbage is exempted. Also spaces young
-    collections out (GC_YOUNG_THRESHOLD)."""
+    in reference cycles, which only the collector frees (a frozen cycle never is). Collects,
+    so no garbage is exempted. Also spaces young collections out (GC_YOUNG_THRESHOLD)."""
     gc.unfreeze()
     gc.collect()
     gc.freeze()
