@@ -1,7 +1,7 @@
 """CPU per message of a publisher and a subscriber process on this machine, with Zenoh's
 shared-memory transport optimisation on (zenoh 1.x's default: messages above 3 KB between
-peers of one host travel in shared memory), off, and on above 256 KB only, in rotating
-trials.
+peers of one host travel in shared memory), off (the services' setting,
+giveway.runtime.config), and on above 256 KB only, in rotating trials.
 
     python benchmarks/shm_cost.py --bytes 188484,942301 --trials 4 --count 200
 
@@ -44,11 +44,14 @@ s.close()
 """
 
 
-# what each variant sets in both processes' Zenoh config
+# what each variant sets in both processes' Zenoh config (the services' has shared memory off)
 VARIANTS = {
-    "shm": {},  # zenoh's default: shared memory for messages above 3 KB
+    "shm": {"transport/shared_memory/enabled": True},  # zenoh's default: for messages above 3 KB
     "tcp": {"transport/shared_memory/enabled": False},
-    "shm>256K": {"transport/shared_memory/transport_optimization/message_size_threshold": 262144},
+    "shm>256K": {
+        "transport/shared_memory/enabled": True,
+        "transport/shared_memory/transport_optimization/message_size_threshold": 262144,
+    },
 }
 
 

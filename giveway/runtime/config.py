@@ -73,6 +73,12 @@ def zenoh_config(cfg: RuntimeConfig) -> zenoh.Config:
     # (benchmarks/README.md: put p90 of a 940 KB message 10-12 ms -> 5-9 ms). 16 is
     # Zenoh's maximum; batches are allocated only when used.
     zcfg.insert_json5("transport/link/tx/queue/size/data", "16")
+    # No shared memory: Zenoh puts every message of 3 KB or more into a 16 MiB pool of the
+    # sender's, and each receiver (the router, every subscriber) keeps the pool and a 1.3 MB
+    # segment of every sender it got one from mapped until it exits itself, long after the
+    # sender has gone (eclipse-zenoh/zenoh#2787, 1.10): the prediction and the decider of an
+    # evaluation grew by 17 MB per map, a map service being started per map.
+    zcfg.insert_json5("transport/shared_memory/enabled", "false")
     return zcfg
 
 
