@@ -19,7 +19,7 @@ import numpy as np
 
 from giveway.bench.cores import core_bench
 from giveway.runtime.node import settle_gc
-from giveway.schemas import decode_envelope, encode, v1, v2
+from giveway.schemas import decode_envelope, encode, v1, v2, v3
 from giveway.services.fsm.machine import transition as fsm_transition
 from giveway.services.fsm.node import behavior_message, decision_from_message
 from giveway.services.fsm.types import FsmState
@@ -35,7 +35,7 @@ STEPS = (
     ("prediction", "compute"),
     ("prediction/objects", "build"),
     ("prediction/objects", "encode"),
-    ("prediction/objects", "decode+validate"),
+    ("prediction/objects", "decode+validate+agents"),
     ("decider", "compute+verdicts"),
     ("decision/yield", "encode"),
     ("decision/yield", "decode+validate"),
@@ -79,7 +79,8 @@ def measure(n: int, cycles: int) -> dict[tuple[str, str], list[float]]:
             lap(STEPS[3])
             data = encode(predicted, seq=k, source="prediction")
             lap(STEPS[4])
-            predicted = decode_envelope(data, v2.PredictedObjects).message
+            predicted = decode_envelope(data, v3.PredictedObjects).message
+            predicted.objects  # noqa: B018 - the agents one by one, as the decider reads them
             lap(STEPS[5])
             inputs = DeciderInputs(predicted, ego, route, stops, lanes)
             decision, d_state = decider_core.decide(inputs, d_state, dp, stamp)

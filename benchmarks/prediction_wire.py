@@ -1,5 +1,6 @@
-"""PredictedObjects v1 against v2 in one process: build from the prediction core's result,
-encode, decode and validate, on the benchmark's synthetic scene (as `giveway bench`).
+"""PredictedObjects v1, v2 and v3 in one process: build from the prediction core's result,
+encode, decode and validate (v3: and its agents one by one, as the decider reads them), on
+the benchmark's synthetic scene (as `giveway bench`).
 
     python benchmarks/prediction_wire.py --agents 100,500 --repeat 50
 """
@@ -11,8 +12,8 @@ import time
 import numpy as np
 
 from giveway.bench.cores import core_bench
-from giveway.schemas import decode, encode, v1, v2
-from giveway.services.prediction.wire import to_message, to_v1_message
+from giveway.schemas import decode, encode, v1, v2, v3
+from giveway.services.prediction.wire import to_message, to_v1_message, to_v2_message
 
 
 def _p50_ms(fn, repeat: int) -> float:
@@ -23,6 +24,13 @@ def _p50_ms(fn, repeat: int) -> float:
         fn()
         times.append((time.perf_counter() - t0) * 1e3)
     return float(np.percentile(times, 50))
+
+
+def _read(data: bytes, model: type) -> object:
+    message = decode(data, model)
+    if model is v3.PredictedObjects:
+        message.objects  # noqa: B018 - the agents one by one, as the decider reads them
+    return message
 
 
 def main() -> None:
@@ -39,12 +47,14 @@ def main() -> None:
             objects = scene.objects(0.1 * k)
             result = predictor.step(objects.objects, objects.stamp)
         modes = sum(len(a.modes) for a in result.agents)
-        for name, build, model in (("v1", to_v1_message, v1.PredictedObjects), ("v2", to_message, v2.PredictedObjects)):
+        versions = (("v1", to_v1_message, v1.PredictedObjects), ("v2", to_v2_message, v2.PredictedObjects),
+                    ("v3", to_message, v3.PredictedObjects))
+        for name, build, model in versions:
             built = functools.partial(build, result, objects.objects, stamp=objects.stamp, source_seq=1)
             message = built()
             encoded = functools.partial(encode, message, seq=1, source="prediction")
             data = encoded()
-            decoded = functools.partial(decode, data, model)
+            decoded = functools.partial(_read, data, model)
             assert decoded() == message
             b, e, d = (_p50_ms(fn, args.repeat) for fn in (built, encoded, decoded))
             row = (n, modes, name, len(data), f"{b:.3f}", f"{e:.3f}", f"{d:.3f}", f"{b + e + d:.3f}")

@@ -26,12 +26,12 @@ SERVICES = ("prediction", "decider", "fsm")
 # that names its innermost frame, else its next frame outwards, ...
 BUCKETS = [
     ("logging", ("giveway/runtime/log.py", "logging/__init__.py")),
-    ("validation", ("pydantic",)),
+    ("validation", ("pydantic", "schemas/v1/", "schemas/v2/", "schemas/v3/")),
     ("receive/decode", ("decode_envelope", "unpackb", "to_bytes", "_admission", "from_wire")),
     ("encode/publish", ("schemas/envelope.py", "packb", "giveway/runtime/publisher.py", "put (")),
     ("service shell (node.py)", ("services/yield_decider/node.py", "services/prediction/node.py",
                                  "services/fsm/node.py")),
-    ("core", ("core.py", "vectorised.py", "predictor", "particle", "giveway/geometry.py", "numpy", "filterpy",
+    ("core", ("core.py", "vectorised.py", "predictor", "particle", "giveway/geometry.py", "filterpy",
               "services/yield_decider/", "services/prediction/", "services/fsm/machine.py", "services/fsm/states.py",
               "services/fsm/step.py")),
     ("runtime (node, sync)", ("giveway/runtime/",)),
@@ -39,9 +39,16 @@ BUCKETS = [
 ]
 
 
+# numpy's own frames count for their caller: a schema's bulk checks are validation, the
+# cores' arrays are core
+TRANSPARENT = ("numpy",)
+
+
 def bucket(stack: str) -> str:
     """The bucket of one sampled stack (frames outermost first, ';'-separated)."""
     for frame in reversed(stack.split(";")):
+        if any(m in frame for m in TRANSPARENT):
+            continue
         for name, marks in BUCKETS:
             if any(m in frame for m in marks):
                 return name

@@ -12,7 +12,7 @@ from importlib import resources
 import numpy as np
 from pydantic import BaseModel
 
-from giveway.schemas import v1, v2
+from giveway.schemas import v1, v2, v3
 from giveway.schemas.registry import MODELS
 
 _WAYPOINTS = [(float(x), 0.0, 0.0) for x in range(0, 21, 5)]
@@ -34,12 +34,14 @@ def versioned_samples() -> dict[tuple[str, int], BaseModel]:
         kind=mode.kind, probability=mode.probability, lane_ids=mode.lane_ids,
         trajectory=np.array(mode.trajectory, dtype=float),
     )
+    v2_sample = v2.PredictedObjects(
+        stamp=12.5, source_stamp=12.5, source_seq=41,
+        objects=[v2.PredictedObject(object=car, lane_ids=old.lane_ids, modes=[v2_mode])],
+    )
     return {
         **{(name, 1): message for name, message in v1_samples.items()},
-        ("PredictedObjects", 2): v2.PredictedObjects(
-            stamp=12.5, source_stamp=12.5, source_seq=41,
-            objects=[v2.PredictedObject(object=car, lane_ids=old.lane_ids, modes=[v2_mode])],
-        ),
+        ("PredictedObjects", 2): v2_sample,
+        ("PredictedObjects", 3): v3.from_v2(v2_sample),
     }
 
 

@@ -56,7 +56,7 @@ def envelope_schema(stream: Stream) -> dict[str, Any]:
         "title": schema_name(stream),
         "description": (
             f"giveway {stream.path} v{stream.major}.{stream.minor} in its msgpack envelope; "
-            "PredictedObjects v2 trajectories are msgpack bin (n x 5 little-endian float64)"
+            "packed numbers (PredictedObjects v2 trajectories, v3 columns) are msgpack bin of little-endian values"
         ),
         "type": "object",
         "required": ["schema", "version", "stamp", "seq", "source", "payload"],

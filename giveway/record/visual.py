@@ -7,8 +7,8 @@ recorder (``--foxglove``, on by default):
   centrelines (junction lanes darker), stop lines red across their lane;
 - ``ego`` (SceneUpdate; ego/state): ego's box, green;
 - ``objects`` (SceneUpdate; perception/objects): every object's box, blue, with its track id;
-- ``predictions`` (SceneUpdate; prediction/objects v2): each mode's trajectory as a line,
-  red (likely) to blue (unlikely), modes below 5 % left out;
+- ``predictions`` (SceneUpdate; prediction/objects v3, or v2 where a recording has it): each
+  mode's trajectory as a line, red (likely) to blue (unlikely), modes below 5 % left out;
 - ``decision`` (SceneUpdate; decision/yield): the decision's stop line coloured by kind
   (yield red, clear green, committed orange, fail-safe grey) with its text;
 - ``log`` (``foxglove.Log``; decision/yield, behavior/state): a line per change of decision
@@ -28,8 +28,8 @@ from typing import Any
 
 import foxglove.messages as fx
 
+from giveway.schemas import v2, v3
 from giveway.schemas.v1 import BehaviorState, EgoState, MapLanes, ObjectList, StopLines, YieldDecision
-from giveway.schemas.v2 import PredictedObjects
 
 STATES = ("Forward", "Follow", "StopLineStop", "StopLineWait", "YieldStop", "YieldWait",
           "TrafficLightStop", "TrafficLightWait", "EmergencyStop")
@@ -150,7 +150,7 @@ def objects_scene(objects: ObjectList, ns: int) -> bytes:
     return _update(entities, ns, replace=True)
 
 
-def predictions_scene(predicted: PredictedObjects, ns: int) -> bytes:
+def predictions_scene(predicted: v2.PredictedObjects | v3.PredictedObjects, ns: int) -> bytes:
     lines = []
     for p in predicted.objects:
         for mode in p.modes:
@@ -228,7 +228,7 @@ class Visualizer:
             return [Visual("ego", "foxglove.SceneUpdate", ego_scene(message, ns))]
         if isinstance(message, ObjectList):
             return [Visual("objects", "foxglove.SceneUpdate", objects_scene(message, ns))]
-        if isinstance(message, PredictedObjects):
+        if isinstance(message, v2.PredictedObjects | v3.PredictedObjects):
             return [Visual("predictions", "foxglove.SceneUpdate", predictions_scene(message, ns))]
         if isinstance(message, YieldDecision):
             return self._decision(message, ns)

@@ -23,6 +23,7 @@ from giveway.schemas.v1 import (
     TrackedObject,
 )
 from giveway.schemas.v2 import MapRef, Mode, PredictedObject, PredictedObjects
+from giveway.schemas.v3 import from_v2
 from giveway.services.yield_decider.inputs import DeciderInputs
 
 STAMP = 100.0
@@ -201,10 +202,11 @@ class Scene:
         return [self.lanes[i] for i in ids]
 
     def inputs(self, stamp: float = STAMP) -> DeciderInputs:
-        preds = PredictedObjects(
+        # built as v2 (a model per agent and mode), decided on as the pipeline's v3
+        preds = from_v2(PredictedObjects(
             stamp=stamp, source_stamp=stamp, source_seq=7, objects=self.agents,
             map=MapRef(map_id="scenes", content_hash=HASH),
-        )
+        ))
         return DeciderInputs(
             predictions=preds,
             ego=self.ego,

@@ -9,7 +9,7 @@ from giveway.schemas.v1 import MapLanes, ObjectList, StopLines
 from giveway.schemas.v2 import MapRef
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
-from giveway.services.prediction.wire import to_message, to_v1_message
+from giveway.services.prediction.wire import to_message, to_v1_message, to_v2_message
 
 SERVICE = "prediction"
 OBJECTS = "perception/objects"
@@ -35,8 +35,9 @@ class PredictionNode:
         self._stale = {"map/lanes"}
         self.node.diagnostics.set_stale(self._stale)
         self._pub = self.node.publisher("prediction/objects")
-        # v1 beside v2 only for consumers not yet on v2: building it costs more than v2
+        # v1 and v2 beside v3 only for consumers not yet on v3: building them costs more than v3
         self._pub_v1 = self.node.publisher("prediction/objects", major=1) if params.publish_v1 else None
+        self._pub_v2 = self.node.publisher("prediction/objects", major=2) if params.publish_v2 else None
         self.node.subscribe("map/lanes", self._on_lanes)
         self.node.subscribe("map/stop_lines", self._on_stop_lines)
         # Stamps are checked in arrival order; the prediction itself always takes the
@@ -108,6 +109,11 @@ class PredictionNode:
             to_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq, map_ref=self._map_ref),
             stamp=msg.stamp,
         )
+        if self._pub_v2 is not None:
+            self._pub_v2.put(
+                to_v2_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq, map_ref=self._map_ref),
+                stamp=msg.stamp,
+            )
         if self._pub_v1 is not None:
             self._pub_v1.put(
                 to_v1_message(result, msg.objects, stamp=msg.stamp, source_seq=env.seq), stamp=msg.stamp

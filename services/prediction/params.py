@@ -78,8 +78,12 @@ class PredictionParams(YamlParams):
         ge=1, le=100, description="[count] ObjectLists in order behind restart_gap that make a restart"
     )
     publish_v1: bool = Field(
-        description="[-] also publish prediction/objects v1 (trajectories as 5-tuples) beside v2,"
-        " for consumers not yet on v2",
+        description="[-] also publish prediction/objects v1 (trajectories as 5-tuples) beside v3,"
+        " for consumers not yet on v3",
+    )
+    publish_v2: bool = Field(
+        description="[-] also publish prediction/objects v2 (a map per agent and mode) beside v3,"
+        " for consumers not yet on v3",
     )
 
     @model_validator(mode="after")

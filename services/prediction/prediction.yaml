@@ -31,4 +31,5 @@ max_yaw_rate: 0.8              # [rad/s]
 max_age: 1.0                   # [s]
 restart_gap: 5.0               # [s] ObjectLists this far behind the newest, in order, are a restarted source
 restart_confirm: 3             # [count] that many of them in order make the restart
-publish_v1: false              # [-] v2 only: v1 beside it costs ~2 ms a cycle at 100 agents
+publish_v1: false              # [-] v3 only: v1 beside it costs ~2 ms a cycle at 100 agents
+publish_v2: false              # [-] v3 only: v2 beside it costs ~1.5 ms a cycle at 100 agents

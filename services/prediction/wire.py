@@ -1,19 +1,22 @@
 """Core results to wire messages (kept apart from node.py so unit tests can validate them).
 
-``to_message`` builds PredictedObjects v2, the pipeline's stream: each mode's (n, 5)
-trajectory array goes into the message as it is (one copy, no per-point Python), and all
-points of all modes are checked in one numpy pass. ``to_v1_message`` builds the v1 form
-(5-tuples) for the consumers not yet on v2 (``publish_v1``).
+``to_message`` builds PredictedObjects v3, the pipeline's stream: the agents' and the
+modes' fields as columns, every mode's trajectory rows in one array, checked by the
+schema in a few numpy passes. ``to_v2_message`` builds v2 (a model per agent and mode,
+each mode's points packed) and ``to_v1_message`` v1 (5-tuples), for consumers not yet on
+v3 (``publish_v2``, ``publish_v1``).
 """
 
 import math
 from collections.abc import Sequence
+from itertools import chain
+from operator import attrgetter
 from typing import Any, get_args
 
 import numpy as np
 from pydantic import BaseModel
 
-from giveway.schemas import v1, v2
+from giveway.schemas import v1, v2, v3
 from giveway.schemas.v1 import TrackedObject
 from giveway.schemas.v1.common import MAX_AGENTS, MAX_MODES, MAX_TRAJECTORY_POINTS
 from giveway.services.prediction.results import CycleResult
@@ -45,7 +48,48 @@ def _identifiers(ids: Sequence[Any]) -> bool:
     return True
 
 
+_STATE = attrgetter(*v3.STATE_FIELDS)
+
+
 def to_message(
+    result: CycleResult,
+    objects: Sequence[TrackedObject],
+    *,
+    stamp: float,
+    source_seq: int,
+    map_ref: v2.MapRef | None = None,
+) -> v3.PredictedObjects:
+    """PredictedObjects v3 answering the ObjectList ``objects`` (its stamp and envelope seq),
+    predicted on the map ``map_ref`` (None: without a map). Each agent keeps its first 16
+    lane ids, each mode its first 64; probabilities are clamped to [0, 1]. Anything the
+    schema refuses raises its error."""
+    agents = result.agents
+    tracked = [objects[a.index] for a in agents]
+    modes = [m for a in agents for m in a.modes]
+    agent_lanes = [a.lane_ids[:16] for a in agents]
+    mode_lanes = [m.lane_ids[:64] for m in modes]
+    trajectories = [m.trajectory for m in modes]
+    return v3.PredictedObjects(
+        stamp=stamp, source_stamp=stamp, source_seq=source_seq, map=map_ref,
+        track_ids=np.fromiter(map(attrgetter("track_id"), tracked), dtype=np.int64, count=len(tracked)),
+        states=np.array(list(map(_STATE, tracked)), dtype=np.float64).reshape(-1, len(v3.STATE_FIELDS)),
+        object_classes=list(map(attrgetter("object_class"), tracked)),
+        turn_signals=list(map(attrgetter("turn_signal"), tracked)),
+        lane_counts=np.fromiter(map(len, agent_lanes), dtype=np.int64, count=len(agents)),
+        lane_ids=list(chain.from_iterable(agent_lanes)),
+        mode_counts=np.fromiter((len(a.modes) for a in agents), dtype=np.int64, count=len(agents)),
+        kinds=list(map(attrgetter("kind"), modes)),
+        probabilities=np.clip(
+            np.fromiter(map(attrgetter("probability"), modes), dtype=np.float64, count=len(modes)), 0.0, 1.0
+        ),
+        mode_lane_counts=np.fromiter(map(len, mode_lanes), dtype=np.int64, count=len(modes)),
+        mode_lane_ids=list(chain.from_iterable(mode_lanes)),
+        point_counts=np.fromiter(map(len, trajectories), dtype=np.int64, count=len(modes)),
+        points=np.concatenate(trajectories) if trajectories else np.zeros((0, 5)),
+    )
+
+
+def to_v2_message(
     result: CycleResult,
     objects: Sequence[TrackedObject],
     *,

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from giveway.schemas.v1 import EgoState, StopLines
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.area import Area
 from giveway.services.yield_decider.arrival import AgentTurn
 from giveway.services.yield_decider.map_index import MapIndex
@@ -47,7 +47,7 @@ def agent_paths(
     *,
     area: Area,
     ego: EgoState,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     skip: Sequence[bool],
     index: MapIndex,
     stop_lines: StopLines,
@@ -91,7 +91,7 @@ def _to_repredict(
     *,
     area: Area,
     ego: EgoState,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     skip: Sequence[bool],
     index: MapIndex,
     stop_lines: StopLines,

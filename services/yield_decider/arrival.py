@@ -34,7 +34,7 @@ from typing import Literal
 
 from giveway import geometry
 from giveway.schemas.v1 import AgentVerdict, EgoState, Lane, StopLine, StopLines
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.params import DeciderParams
 
 KIND = "all_way_stop"
@@ -105,7 +105,7 @@ def turns(
     *,
     ego_line: StopLine,
     lines: dict[str, StopLine],
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     params: DeciderParams,
     now: float,
 ) -> tuple[list[AgentTurn | None], Arrivals]:

@@ -23,7 +23,7 @@ from giveway.schemas.v1 import (
     Yield,
     YieldDecision,
 )
-from giveway.schemas.v2 import PredictedObject, PredictedObjects
+from giveway.schemas.v3 import PredictedAgent, PredictedObjects
 from giveway.services.yield_decider import arrival, horizon, vectorised
 from giveway.services.yield_decider.agent_paths import Path, agent_paths
 from giveway.services.yield_decider.area import Area, find_area
@@ -169,7 +169,7 @@ def _all_way_stop(
     *,
     area: Area,
     ego: EgoState,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     stop_lines: StopLines,
     lanes: dict[str, Lane],
     state: DeciderState,
@@ -198,7 +198,7 @@ def _followers(
     followers_fn: FollowerFn,
     *,
     frame: RouteFrame,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     ego: EgoState,
     params: DeciderParams,
 ) -> tuple[list[bool], list[FollowerResult]]:
@@ -214,7 +214,7 @@ def _followers(
 
 def _verdicts(
     *,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     f1: list[FollowerResult],
     paths: list[Path],
     results: list[PathResult],
@@ -237,7 +237,7 @@ def _verdicts(
 def _listed(
     classified: list[tuple[int, str, int | None, PathResult | None]],
     *,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     f1: list[FollowerResult],
     params: DeciderParams,
 ) -> tuple[list[AgentVerdict], dict[str, int]]:

@@ -7,7 +7,7 @@ import math
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.agent_paths import Path
 from giveway.services.yield_decider.area import Area
 from giveway.services.yield_decider.params import DeciderParams
@@ -41,5 +41,5 @@ class PathResult(NamedTuple):
 # an agent further than ``agent_range`` from ego: not a follower, and not checked
 OUT_OF_RANGE = FollowerResult(False, None, math.nan, -math.inf)
 
-FollowerFn = Callable[[RouteFrame, Sequence[PredictedObject], DeciderParams], list[FollowerResult]]
+FollowerFn = Callable[[RouteFrame, Sequence[PredictedAgent], DeciderParams], list[FollowerResult]]
 PathFn = Callable[[RouteFrame, EgoView, Area, Sequence[Path], DeciderParams], list[PathResult]]

@@ -4,7 +4,7 @@ missing or stale (any of them makes the decision fail safe)."""
 from dataclasses import dataclass, field
 
 from giveway.schemas.v1 import EgoRoute, EgoState, MapLanes, StopLines
-from giveway.schemas.v2 import PredictedObjects
+from giveway.schemas.v3 import PredictedObjects
 from giveway.services.yield_decider.arrival import Arrivals
 from giveway.services.yield_decider.memo import DeciderMemo
 from giveway.services.yield_decider.params import DeciderParams

@@ -9,7 +9,7 @@ from giveway.runtime import Node, RuntimeConfig
 from giveway.runtime.sync import StampHistory, time_jump
 from giveway.schemas import Envelope, same_map
 from giveway.schemas.v1 import EgoRoute, EgoState, FailSafe, MapLanes, StopLines, YieldDecision
-from giveway.schemas.v2 import PredictedObjects
+from giveway.schemas.v3 import PredictedObjects
 from giveway.services.yield_decider import core
 from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState, missing_inputs
 from giveway.services.yield_decider.params import DeciderParams

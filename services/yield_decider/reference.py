@@ -8,7 +8,7 @@ import math
 from collections.abc import Sequence
 
 from giveway.schemas.v1 import YieldDecision
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.agent_paths import Path, point_list
 from giveway.services.yield_decider.area import Area
 from giveway.services.yield_decider.core import decide_with
@@ -32,7 +32,7 @@ def _wrap(a: float) -> float:
 
 
 def route_followers(
-    frame: RouteFrame, objects: Sequence[PredictedObject], params: DeciderParams
+    frame: RouteFrame, objects: Sequence[PredictedAgent], params: DeciderParams
 ) -> list[FollowerResult]:
     xy = frame.xy.tolist()
     yaw = frame.yaw.tolist()

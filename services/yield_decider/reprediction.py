@@ -8,13 +8,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from giveway.schemas.v1 import TrackedObject
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.map_index import MapIndex
 from giveway.services.yield_decider.params import DeciderParams
 
 
 def repredicted(
-    objects: Sequence[PredictedObject], slow: Sequence[bool], index: MapIndex, params: DeciderParams
+    objects: Sequence[PredictedAgent], slow: Sequence[bool], index: MapIndex, params: DeciderParams
 ) -> dict[tuple[int, tuple[str, ...]], np.ndarray]:
     """The re-predicted (n, 5) points of every mode of every ``slow`` agent, by agent and the
     mode's lane sequence; all agents whose modes follow the same lanes are done at once."""

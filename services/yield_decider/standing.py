@@ -10,13 +10,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from giveway.schemas.v1 import EgoState, StopLine
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.map_index import MapIndex
 from giveway.services.yield_decider.params import DeciderParams
 
 
 def waiting_at_own_line(
-    obj: PredictedObject,
+    obj: PredictedAgent,
     give_way_lanes: dict[str, StopLine],
     over_ego: set[str] | None,
     params: DeciderParams,
@@ -42,7 +42,7 @@ def waiting_at_own_line(
 
 def queued_at_own_line(
     *,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     slow: Sequence[bool],
     waiting: Sequence[bool],
     index: MapIndex,
@@ -89,7 +89,7 @@ def _box_points(x: float, y: float, yaw: float, length: float, width: float) -> 
 
 def blocked_by_ego(
     *,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     slow: Sequence[bool],
     ego: EgoState,
     index: MapIndex,
@@ -131,7 +131,7 @@ def blocked_by_ego(
 CORRIDOR_STEP = 0.5  # [m] spacing of a corridor's centre points: well under a corridor's half width
 
 
-def _corridor(obj: PredictedObject, index: MapIndex, params: DeciderParams) -> np.ndarray:
+def _corridor(obj: PredictedAgent, index: MapIndex, params: DeciderParams) -> np.ndarray:
     """Centre points (k, 2) of the stretch from the agent's front to ``blocked_distance``
     beyond it, along its likeliest mode's lanes (straight ahead when it has none)."""
     o = obj.object

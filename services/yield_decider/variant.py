@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from giveway.schemas.v1 import AgentVerdict, Clear, Committed, EgoState, StopLine, Yield
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.area import Area
 from giveway.services.yield_decider.inputs import DeciderState
 from giveway.services.yield_decider.params import DeciderParams
@@ -18,7 +18,7 @@ def choose(
     *,
     area: Area,
     agents: list[AgentVerdict],
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     ego: EgoState,
     state: DeciderState,
     params: DeciderParams,
@@ -147,7 +147,7 @@ def _yield_or_clear(
     colliders: list[AgentVerdict],
     min_ttc: float | None,
     line: StopLine,
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     state: DeciderState,
     params: DeciderParams,
     now: float,
@@ -187,7 +187,7 @@ def _yield_or_clear(
 def _right_of_way_note(
     line: StopLine,
     colliders: list[AgentVerdict],
-    objects: Sequence[PredictedObject],
+    objects: Sequence[PredictedAgent],
     params: DeciderParams,
 ) -> str:
     """The map's view of the colliders, where the stop line names its priority lanes: which

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from giveway.geometry import wrap_angle
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.agent_paths import Path
 from giveway.services.yield_decider.area import Area
 from giveway.services.yield_decider.evaluator import FollowerResult, PathResult
@@ -32,7 +32,7 @@ def _sq_dist(x: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def route_followers(
-    frame: RouteFrame, objects: Sequence[PredictedObject], params: DeciderParams
+    frame: RouteFrame, objects: Sequence[PredictedAgent], params: DeciderParams
 ) -> list[FollowerResult]:
     """Filter 1 for all agents at once: nearest waypoint, intercept and heading difference."""
     if not objects:

@@ -7,7 +7,7 @@ from typing import get_args
 
 from giveway.schemas.v1 import AgentVerdict, EgoState, Leader
 from giveway.schemas.v1.decision import FilteredVerdict
-from giveway.schemas.v2 import PredictedObject
+from giveway.schemas.v3 import PredictedAgent
 from giveway.services.yield_decider.agent_paths import Path
 from giveway.services.yield_decider.evaluator import FollowerResult, PathResult
 from giveway.services.yield_decider.params import DeciderParams
@@ -18,7 +18,7 @@ def _finite(x: float | None) -> float | None:
 
 
 def agent_verdict(
-    obj: PredictedObject,
+    obj: PredictedAgent,
     f1: FollowerResult,
     verdict: str,
     mode: int | None = None,
@@ -50,7 +50,7 @@ Classified = tuple[str, int | None, PathResult | None]
 
 
 def classify(
-    obj: PredictedObject,
+    obj: PredictedAgent,
     modes: list[tuple[Path, PathResult]],
     params: DeciderParams,
 ) -> Classified:
@@ -86,7 +86,7 @@ def classify(
 
 
 def leader_of(
-    objects: Sequence[PredictedObject], f1: list[FollowerResult], s_ego: float, ego: EgoState
+    objects: Sequence[PredictedAgent], f1: list[FollowerResult], s_ego: float, ego: EgoState
 ) -> Leader | None:
     """The nearest route follower ahead of ego: its gap bumper to bumper along the route and
     its speed along the route."""

@@ -9,7 +9,7 @@ import pytest
 from conftest import wait_until
 
 from giveway.runtime import Node, RuntimeConfig
-from giveway.schemas import STREAMS, encode, samples
+from giveway.schemas import STREAMS, encode, samples, v2, v3
 from giveway.schemas.v1 import Diagnostics, EgoState, YieldDecision
 from giveway.schemas.v1.common import MAX_AGENTS
 from giveway.schemas.v2 import MapRef
@@ -208,33 +208,36 @@ def test_malformed_and_wrong_version_inputs_are_rejected_and_silence_fails_safe(
     env = msgpack.unpackb(encode(predictions, seq=1, source="decider_test"), raw=False)
     env["version"] = [9, 0]
     wrong_version = msgpack.packb(env, use_bin_type=True)
-    # a v1 producer's message on the v2 key
-    v1_on_v2 = encode(samples.versioned_samples()["PredictedObjects", 1], seq=2, source="decider_test")
+    # a v2 producer's message on the v3 key
+    v2_on_v3 = encode(samples.versioned_samples()["PredictedObjects", 2], seq=2, source="decider_test")
     wrong_schema = encode(h.scene.inputs().route, seq=1, source="decider_test")
     env = msgpack.unpackb(encode(predictions, seq=3, source="decider_test"), raw=False)
-    points = np.frombuffer(env["payload"]["objects"][2]["modes"][0]["trajectory"], dtype="<f8").copy()
+    points = np.frombuffer(env["payload"]["points"], dtype="<f8").copy()
     points[7] = np.nan
-    env["payload"]["objects"][2]["modes"][0]["trajectory"] = points.tobytes()
+    env["payload"]["points"] = points.tobytes()
     nan = msgpack.packb(env, use_bin_type=True)
-    env["payload"]["objects"][2]["modes"][0]["trajectory"] = points.tobytes()[:-3]
+    env["payload"]["points"] = points.tobytes()[:-3]
     ragged = msgpack.packb(env, use_bin_type=True)
-    crowd = encode(
-        predictions.model_copy(update={"objects": predictions.objects * (MAX_AGENTS // 3 + 1)}),
-        seq=4,
-        source="decider_test",
-    )
+    env = msgpack.unpackb(encode(predictions, seq=4, source="decider_test"), raw=False)
+    payload, copies = env["payload"], MAX_AGENTS // len(predictions.track_ids) + 1
+    for name in ("track_ids", "states", "lane_counts", "mode_counts", "probabilities", "mode_lane_counts",
+                 "point_counts", "points"):
+        payload[name] = payload[name] * copies
+    for name in ("object_classes", "turn_signals", "lane_ids", "kinds", "mode_lane_ids"):
+        payload[name] = payload[name] * copies
+    crowd = msgpack.packb(env, use_bin_type=True)
 
     def send_bad() -> None:
-        for data in (b"\x00 not an envelope", wrong_version, v1_on_v2, nan, ragged, crowd):
+        for data in (b"\x00 not an envelope", wrong_version, v2_on_v3, nan, ragged, crowd):
             h.node.session.put(key, data)
         h.node.session.put(h.node.keys.stream(STREAMS["ego/state"]), wrong_schema)
 
     needles = (
         "msgpack",
         "major version 9",
-        "major version 1 of PredictedObjects",
-        "trajectory[1]: y = nan is not a finite number",
-        "not a whole number of 40-byte points",
+        "major version 2 of PredictedObjects",
+        "points[1] (mode 0, row 1): y = nan is not a finite number",
+        "not a whole number of 40-byte rows",
         str(MAX_AGENTS),
     )
 
@@ -353,7 +356,8 @@ def test_a_jump_in_pipeline_time_restarts_the_decisions_memory(decider, later: f
         inputs = h.scene.inputs(stamp)
         h.pubs["ego/state"].put(inputs.ego.model_copy(update={"stamp": stamp, "speed": speed}))
         preds = inputs.predictions
-        h.pubs["prediction/objects"].put(preds if agents else preds.model_copy(update={"objects": []}))
+        empty = v2.PredictedObjects(stamp=stamp, source_stamp=stamp, source_seq=7, objects=[], map=preds.map)
+        h.pubs["prediction/objects"].put(preds if agents else v3.from_v2(empty))
 
     # 12 m/s this close to the line, nothing in sight: past the pass-judge line, latched. Not
     # right after a fail-safe decision (the first cycles may come before the map or the

@@ -4,14 +4,15 @@ import math
 import threading
 
 import msgpack
+import numpy as np
 import pytest
 from conftest import wait_until
 
 from giveway.runtime import Node, RuntimeConfig
-from giveway.schemas import STREAMS, encode, v1
+from giveway.schemas import STREAMS, encode, v1, v2
 from giveway.schemas.v1 import ObjectList, TrackedObject
 from giveway.schemas.v1.common import MAX_AGENTS
-from giveway.schemas.v2 import PredictedObjects
+from giveway.schemas.v3 import PredictedObjects
 from giveway.testing.prediction_scenes import stop_lines_at, t_junction
 
 
@@ -20,11 +21,13 @@ class Harness:
         self.node = Node("contract_feeder", RuntimeConfig(connect=[router]))
         self.replies: list[PredictedObjects] = []
         self.v1_replies: list[v1.PredictedObjects] = []
+        self.v2_replies: list[v2.PredictedObjects] = []
         self.diags: list = []
         self.lock = threading.Lock()
         self.objects = self.node.publisher("perception/objects")
         self.node.subscribe("prediction/objects", self._on_reply)
         self.node.subscribe("prediction/objects", self._on_v1_reply, major=1)
+        self.node.subscribe("prediction/objects", self._on_v2_reply, major=2)
         self.node.subscribe_diagnostics(self._on_diag)
         self.key = self.node.keys.stream(STREAMS["perception/objects"])
 
@@ -35,6 +38,10 @@ class Harness:
     def _on_v1_reply(self, msg, env) -> None:
         with self.lock:
             self.v1_replies.append(msg)
+
+    def _on_v2_reply(self, msg, env) -> None:
+        with self.lock:
+            self.v2_replies.append(msg)
 
     def _on_diag(self, msg, env) -> None:
         if msg.service == "prediction":
@@ -170,15 +177,17 @@ def test_predicts_without_then_with_map_and_rejects_bad_input(harness):
     after = h.reply_to(stamp + 2.0)
     assert after.objects[0].modes and proc.poll() is None
 
-    # v2 only by default: no v1 publisher at all
+    # v3 only by default: no v1 or v2 publisher at all
     published = h.latest_diag().counters
     assert published.get("published/prediction/objects", 0) > 0
     assert "published/prediction/objects@v1" not in published and not h.v1_replies
+    assert "published/prediction/objects@v2" not in published and not h.v2_replies
 
 
-def test_publishes_v1_beside_v2_when_asked(router, processes):
+def test_publishes_v1_and_v2_beside_v3_when_asked(router, processes):
     proc = processes.giveway(
-        "prediction", "serve", "--connect", router, "--set", "publish_v1=true", name="prediction"
+        "prediction", "serve", "--connect", router, "--set", "publish_v1=true", "--set", "publish_v2=true",
+        name="prediction",
     )
     h = Harness(router)
     try:
@@ -186,23 +195,31 @@ def test_publishes_v1_beside_v2_when_asked(router, processes):
         h.node.publisher("map/lanes").put(lanes)
         h.node.publisher("map/stop_lines").put(stop_lines_at(lanes, ["A"]))
 
-        def both() -> bool:
+        def answered_in(replies: list) -> bool:
             reply = h.reply_to(30.0 + len(h.replies))
             with h.lock:
-                return any(r.source_seq == reply.source_seq for r in h.v1_replies)
+                return any(r.source_seq == reply.source_seq for r in replies)
 
-        assert wait_until(both, timeout=20.0, interval=0.2)
-        with h.lock:
-            old = next(r for r in reversed(h.v1_replies) if any(n.source_seq == r.source_seq for n in h.replies))
-            new = next(n for n in h.replies if n.source_seq == old.source_seq)
-        assert isinstance(old, v1.PredictedObjects) and (old.stamp, old.source_stamp) == (new.stamp, new.source_stamp)
-        for a, b in zip(old.objects, new.objects, strict=True):
-            assert a.object == b.object and [m.kind for m in a.modes] == [m.kind for m in b.modes]
-            for m, n in zip(a.modes, b.modes, strict=True):
-                assert m.trajectory == [tuple(p) for p in n.trajectory.tolist()]
+        for older in (h.v1_replies, h.v2_replies):
+            assert wait_until(lambda older=older: answered_in(older), timeout=20.0, interval=0.2)
+            with h.lock:
+                old = next(r for r in reversed(older) if any(n.source_seq == r.source_seq for n in h.replies))
+                new = next(n for n in h.replies if n.source_seq == old.source_seq)
+            assert (old.stamp, old.source_stamp) == (new.stamp, new.source_stamp)
+            for a, b in zip(old.objects, new.objects, strict=True):
+                assert a.object.model_dump() == b.object._asdict() and a.lane_ids == b.lane_ids
+                assert [m.kind for m in a.modes] == [m.kind for m in b.modes]
+                for m, n in zip(a.modes, b.modes, strict=True):
+                    assert m.probability == n.probability and m.lane_ids == n.lane_ids
+                    if older is h.v1_replies:
+                        assert m.trajectory == [tuple(p) for p in n.trajectory.tolist()]
+                    else:
+                        assert np.array_equal(m.trajectory, n.trajectory)
+            assert isinstance(old, v1.PredictedObjects if older is h.v1_replies else v2.PredictedObjects)
+        counters = lambda: h.latest_diag().counters if h.latest_diag() is not None else {}  # noqa: E731
         assert wait_until(
-            lambda: h.latest_diag() is not None
-            and h.latest_diag().counters.get("published/prediction/objects@v1", 0) > 0
+            lambda: counters().get("published/prediction/objects@v1", 0) > 0
+            and counters().get("published/prediction/objects@v2", 0) > 0
         )
         assert proc.poll() is None
     finally:

@@ -29,11 +29,11 @@ from hypothesis import strategies as st
 from pydantic import BaseModel
 
 from giveway.runtime.config import RuntimeConfig, zenoh_config
-from giveway.schemas import STREAMS, KeySpace, SchemaError, decode, decode_envelope, encode, v1, v2
+from giveway.schemas import STREAMS, KeySpace, SchemaError, decode, decode_envelope, encode, v1, v2, v3
 from giveway.schemas.registry import MODELS, QUERIES, schema_of
-from giveway.schemas.samples import samples
+from giveway.schemas.samples import samples, versioned_samples
 from giveway.schemas.v1 import Diagnostics, YieldDecision
-from giveway.schemas.v2 import PredictedObjects
+from giveway.schemas.v3 import PredictedObjects
 
 KEYS = KeySpace("ego")
 SOURCE = "fuzzer"
@@ -235,7 +235,7 @@ PREDICTIONS = st.builds(
     source_stamp=st.just(0.0),
     source_seq=st.just(0),
     objects=st.lists(predicted_object(), max_size=6),
-)
+).map(v3.from_v2)  # drawn agent by agent, sent as the pipeline's v3
 STOP_LINE = st.sampled_from(["stop:a", "nope"])
 DECISIONS = st.builds(
     v1.YieldDecision,
@@ -671,12 +671,12 @@ def test_decider_decides_on_every_valid_prediction_with_extreme_values(router, p
     feeds = Feeds(observer)
     svc.probe(feeds.decider_inputs())
     # One agent crossing ego's route whose predicted path jumps 1e15 m in a second.
-    crossing = samples()["PredictedObjects"]
+    crossing = versioned_samples()["PredictedObjects", 2]
     agent = crossing.objects[0]
     mode = agent.modes[0].model_copy(
         update={"trajectory": np.array([(0.0, 10.0, -10.0, 1.5708, 8.0), (1.0, 10.0, 1e15, 1.5708, 8.0)])}
     )
-    far = crossing.model_copy(update={"objects": [agent.model_copy(update={"modes": [mode]})]})
+    far = v3.from_v2(crossing.model_copy(update={"objects": [agent.model_copy(update={"modes": [mode]})]}))
     svc.extremes(
         "prediction/objects",
         PREDICTIONS,

@@ -1,5 +1,5 @@
 """The per-cycle messages equal what full validation gives, on the benchmark's own scene
-(PredictedObjects v2 is assembled from bulk checks; a verdict the schema refuses still
+(PredictedObjects v3 is checked in columns; a verdict the schema refuses still
 raises its error); and the bench reads an answer's source_seq without decoding the message."""
 
 import math
@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from giveway.bench.cores import core_bench
 from giveway.bench.pipeline import source_seq_of
-from giveway.schemas import encode, v1, v2
+from giveway.schemas import encode, v1, v2, v3
 from giveway.services.prediction.wire import to_message
 from giveway.services.yield_decider import core as decider_core
 from giveway.services.yield_decider.evaluator import FollowerResult, PathResult
@@ -39,7 +39,7 @@ def cycles():
 def test_predictions_and_decisions_equal_their_validated_copies_on_the_wire(cycles):
     verdicts = set()
     for predicted, decision in cycles:
-        for message, model in ((predicted, v2.PredictedObjects), (decision, v1.YieldDecision)):
+        for message, model in ((predicted, v3.PredictedObjects), (decision, v1.YieldDecision)):
             again = model.model_validate(message.model_dump())
             assert again == message
             assert encode(again, seq=1, source="t") == encode(message, seq=1, source="t")

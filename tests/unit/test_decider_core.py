@@ -114,9 +114,13 @@ def test_an_agent_crossing_well_before_ego_gets_there_is_no_collision():
         modes = [m.model_copy(update={"trajectory": m.trajectory + shift}) for m in a3.modes]
         sc.agents = [a3]
         inputs = sc.inputs()
-        # shifted earlier, points fall before the stamp (t < 0), which the schema refuses:
-        # the message is copied unvalidated, as before v2 checked the points
-        shifted = inputs.predictions.model_copy(update={"objects": [a3.model_copy(update={"modes": modes})]})
+        # shifted earlier, points fall before the stamp (t < 0), which the schema refuses: the
+        # message is built unvalidated, in its v2 form (the core reads v2's agents as v3's)
+        p = inputs.predictions
+        shifted = PredictedObjects.model_construct(
+            stamp=p.stamp, source_stamp=p.source_stamp, source_seq=p.source_seq, map=p.map,
+            objects=[a3.model_copy(update={"modes": modes})],
+        )
         return agent(fn(replace(inputs, predictions=shifted), DeciderState(), params, NOW)[0], 3)
 
     gone = []

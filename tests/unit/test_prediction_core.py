@@ -7,7 +7,7 @@ import pytest
 
 from giveway.geometry import point_at
 from giveway.schemas.v1 import TrackedObject
-from giveway.schemas.v2 import PredictedObjects
+from giveway.schemas.v3 import PredictedObjects
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.wire import to_message

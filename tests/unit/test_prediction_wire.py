@@ -9,7 +9,7 @@ from giveway.schemas import decode, decode_envelope, encode, v1, v2
 from giveway.services.prediction.params import PredictionParams
 from giveway.services.prediction.predictor import Predictor, build_graph
 from giveway.services.prediction.results import ModePrediction
-from giveway.services.prediction.wire import to_message, to_v1_message
+from giveway.services.prediction.wire import to_v1_message, to_v2_message
 from giveway.testing.prediction_scenes import GridTraffic, grid_map
 
 
@@ -29,7 +29,7 @@ def test_message_of_busy_grid_revalidates(cycle):
     """Every agent of a busy grid, most with several modes, survives a full re-validation.
     (A NaN point in a core mode raising: test_a_bad_core_mode_raises_with_where_and_what.)"""
     result, ol = cycle
-    msg = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
+    msg = to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
     again = v2.PredictedObjects.model_validate(msg.model_dump())
     assert again == msg and len(again.objects) == len(ol.objects) == 25
     assert sum(len(o.modes) for o in again.objects) > len(again.objects)
@@ -37,7 +37,7 @@ def test_message_of_busy_grid_revalidates(cycle):
 
 def test_v2_carries_the_cores_trajectories_bit_for_bit_through_the_wire(cycle):
     result, ol = cycle
-    msg = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
+    msg = to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
     back = decode(encode(msg, seq=1, source="prediction"), v2.PredictedObjects)
     assert back == msg and (back.stamp, back.source_stamp, back.source_seq) == (ol.stamp, ol.stamp, 5)
     modes = [m for a in result.agents for m in a.modes]
@@ -50,14 +50,14 @@ def test_v2_carries_the_cores_trajectories_bit_for_bit_through_the_wire(cycle):
 
 def test_v2_is_smaller_on_the_wire_than_v1(cycle):
     result, ol = cycle
-    new = encode(to_message(result, ol.objects, stamp=ol.stamp, source_seq=5), seq=1, source="p")
+    new = encode(to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5), seq=1, source="p")
     old = encode(to_v1_message(result, ol.objects, stamp=ol.stamp, source_seq=5), seq=1, source="p")
     assert len(new) < len(old)
 
 
 def test_v1_message_carries_the_same_information(cycle):
     result, ol = cycle
-    new = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
+    new = to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
     old = to_v1_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
     assert v1.PredictedObjects.model_validate(old.model_dump()) == old
     assert (old.stamp, old.source_stamp, old.source_seq) == (new.stamp, new.source_stamp, new.source_seq)
@@ -79,11 +79,11 @@ def test_a_bad_core_mode_raises_with_where_and_what(cycle, row, column, value, e
     bad[row, column] = value
     broken = agent._replace(modes=(ModePrediction("forward", 1.0, (), bad),))
     with pytest.raises(ValidationError, match=expected.replace("[", r"\[").replace("]", r"\]")):
-        to_message(type(result)([broken], []), ol.objects, stamp=ol.stamp, source_seq=9)
+        to_v2_message(type(result)([broken], []), ol.objects, stamp=ol.stamp, source_seq=9)
 
 
 def _validated(result, ol, **kw):
-    """What to_message gives when it validates every item: the reference for its fast path."""
+    """What to_v2_message gives when it validates every item: the reference for its fast path."""
     from giveway.services.prediction.wire import _validated_message
 
     return _validated_message(
@@ -100,7 +100,7 @@ def test_v2_assembled_from_bulk_checks_equals_the_validated_message_byte_for_byt
 
     result, ol = cycle
     assert _checked_message(result, ol.objects, stamp=ol.stamp, source_seq=5) is not None  # the fast path is taken
-    fast, full = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5), _validated(result, ol)
+    fast, full = to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5), _validated(result, ol)
     assert fast == full
     assert encode(fast, seq=1, source="p") == encode(full, seq=1, source="p")
     assert v2.PredictedObjects.model_validate(fast.model_dump()) == fast
@@ -113,20 +113,20 @@ def test_v2_assembled_from_bulk_checks_equals_the_validated_message_byte_for_byt
 def test_v2_carries_the_map_it_was_predicted_on_the_same_on_both_paths(cycle):
     result, ol = cycle
     ref = v2.MapRef(map_id="grid", content_hash="0123456789abcdef")
-    fast = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5, map_ref=ref)
+    fast = to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5, map_ref=ref)
     full = _validated(result, ol, map_ref=ref)
     assert fast.map == ref and fast == full
     assert encode(fast, seq=1, source="p") == encode(full, seq=1, source="p")
     decoded = decode_envelope(encode(fast, seq=1, source="p"), v2.PredictedObjects).message
     assert decoded.map == ref
-    assert to_message(result, ol.objects, stamp=ol.stamp, source_seq=5).map is None
+    assert to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5).map is None
 
 
 def test_v2_does_not_share_the_cores_arrays(cycle):
     result, ol = cycle
     core = result.agents[0].modes[0].trajectory
     before = core.copy()
-    msg = to_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
+    msg = to_v2_message(result, ol.objects, stamp=ol.stamp, source_seq=5)
     assert not np.shares_memory(msg.objects[0].modes[0].trajectory, core)
     assert np.array_equal(msg.objects[0].modes[0].trajectory, before)
 
@@ -172,7 +172,7 @@ def test_v2_fast_path_refuses_what_the_schema_refuses(cycle, name):
     broken = BROKEN[name](result)
     assert _checked_message(broken, ol.objects, stamp=ol.stamp, source_seq=5) is None
     with pytest.raises(ValidationError) as fast:
-        to_message(broken, ol.objects, stamp=ol.stamp, source_seq=5)
+        to_v2_message(broken, ol.objects, stamp=ol.stamp, source_seq=5)
     with pytest.raises(ValidationError) as full:
         _validated(broken, ol)
     assert str(fast.value) == str(full.value)
@@ -182,15 +182,15 @@ def test_v2_fast_path_refuses_what_the_schema_refuses(cycle, name):
 def test_v2_fast_path_refuses_bad_stamps_and_seqs(cycle, stamp, source_seq):
     result, ol = cycle
     with pytest.raises(ValidationError):
-        to_message(result, ol.objects, stamp=stamp, source_seq=source_seq)
+        to_v2_message(result, ol.objects, stamp=stamp, source_seq=source_seq)
 
 
 @pytest.mark.parametrize("stamp", [3, np.float64(0.25)])
 def test_v2_values_the_fast_path_leaves_to_validation_still_give_the_same_message(cycle, stamp):
     result, ol = cycle
-    msg = to_message(result, ol.objects, stamp=stamp, source_seq=5)
+    msg = to_v2_message(result, ol.objects, stamp=stamp, source_seq=5)
     assert msg == _validated(result, ol, stamp=stamp)
     assert type(msg.stamp) is float and msg.stamp == float(stamp)
     ints = _with_mode(result, trajectory=np.arange(10).repeat(5).reshape(10, 5))
-    assert to_message(ints, ol.objects, stamp=1.0, source_seq=5) == _validated(ints, ol, stamp=1.0)
-    assert to_message(result, ol.objects, stamp=1.0, source_seq=True).source_seq == 1  # pydantic's lax int
+    assert to_v2_message(ints, ol.objects, stamp=1.0, source_seq=5) == _validated(ints, ol, stamp=1.0)
+    assert to_v2_message(result, ol.objects, stamp=1.0, source_seq=True).source_seq == 1  # pydantic's lax int

@@ -16,9 +16,9 @@ def message() -> v2.PredictedObjects:
     for k in range(3):
         objects = bench.scene.objects(0.1 * k)
         result = bench.predictor.step(objects.objects, 0.1 * k)
-    from giveway.services.prediction.wire import to_message
+    from giveway.services.prediction.wire import to_v2_message
 
-    return to_message(result, objects.objects, stamp=0.2, source_seq=2, map_ref=v2.MapRef.of(bench.lanes))
+    return to_v2_message(result, objects.objects, stamp=0.2, source_seq=2, map_ref=v2.MapRef.of(bench.lanes))
 
 
 def _payload(data: bytes) -> dict:

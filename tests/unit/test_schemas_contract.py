@@ -281,8 +281,8 @@ def test_v1_and_v2_payloads_are_each_refused_by_the_other_reader():
 
 
 def test_unregistered_major_names_the_supported_ones():
-    err = _reject(_body(V2, version=[3, 0]), None)
-    assert err.field == "<envelope>.version" and "major version 3" in err.problem and "reads 1, 2" in err.problem
+    err = _reject(_body(V2, version=[4, 0]), None)
+    assert err.field == "<envelope>.version" and "major version 4" in err.problem and "reads 1, 2, 3" in err.problem
 
 
 def test_object_list_1_1_carries_the_turn_signal_and_1_0_payloads_still_decode():

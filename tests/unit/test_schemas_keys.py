@@ -18,18 +18,18 @@ def test_layout_carries_vehicle_and_major_version():
 
 
 def test_a_path_names_the_pipelines_version_and_older_majors_keep_their_key():
-    assert STREAMS["prediction/objects"].major == 2
-    assert KEYS.stream("prediction/objects") == "giveway/car-1/prediction/objects/@v2"
+    assert STREAMS["prediction/objects"].major == 3
+    assert KEYS.stream("prediction/objects") == "giveway/car-1/prediction/objects/@v3"
     assert KEYS.stream("prediction/objects", 1) == "giveway/car-1/prediction/objects/@v1"
-    assert KEYS.stream("prediction/objects", 2) == KEYS.stream("prediction/objects")
-    with pytest.raises(KeyError, match="no major version 3"):
-        KEYS.stream("prediction/objects", 3)
+    assert KEYS.stream("prediction/objects", 2) == "giveway/car-1/prediction/objects/@v2"
+    assert KEYS.stream("prediction/objects", 3) == KEYS.stream("prediction/objects")
+    with pytest.raises(KeyError, match="no major version 4"):
+        KEYS.stream("prediction/objects", 4)
 
 
-def test_the_two_prediction_versions_never_reach_each_others_consumers():
-    v1 = zenoh.KeyExpr(KEYS.stream("prediction/objects", 1))
-    v2 = zenoh.KeyExpr(KEYS.stream("prediction/objects", 2))
-    assert not v1.intersects(v2)
+def test_the_prediction_versions_never_reach_each_others_consumers():
+    v1, v2, v3 = (zenoh.KeyExpr(KEYS.stream("prediction/objects", major)) for major in (1, 2, 3))
+    assert not v1.intersects(v2) and not v2.intersects(v3) and not v1.intersects(v3)
     assert zenoh.KeyExpr(KEYS.all_streams(2)).includes(v2) and not zenoh.KeyExpr(KEYS.all_streams(2)).intersects(v1)
 
 
