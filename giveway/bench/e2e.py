@@ -14,6 +14,7 @@ For each agent count it runs, in one process tree and one run:
 """
 
 import argparse
+import gc
 import json
 import tempfile
 import time
@@ -27,6 +28,7 @@ from giveway.bench.cores import core_bench
 from giveway.bench.floor import HOPS, measure_floor
 from giveway.bench.pipeline import attach_recorder, run_pipeline, start_stack
 from giveway.bench.stalls import measure_stalls
+from giveway.runtime.node import settle_gc
 from giveway.schemas import v2
 from giveway.services.fsm.machine import transition as fsm_transition
 from giveway.services.fsm.node import decision_from_message
@@ -111,7 +113,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def measure_compute(n: int, cycles: int = 30) -> tuple[dict[str, dict[str, float]], float, bool]:
-    """p50/p99 ms of each core on ``cycles`` consecutive frames, and the decider reference ratio."""
+    """p50/p99 ms of each core on ``cycles`` consecutive frames, and the decider reference ratio.
+    After the first cycles the garbage collector is settled as the services settle it
+    (giveway.runtime.node.settle_gc): unsettled, a full pass over the scene's state (50-70 ms
+    at 500 agents) lands inside some cycle and sets the p99."""
     bench = core_bench(n)
     scene, lanes, stop_lines, route = bench.scene, bench.lanes, bench.stop_lines, bench.route
     dp, fp, predictor = bench.decider, bench.fsm, bench.predictor
@@ -119,32 +124,39 @@ def measure_compute(n: int, cycles: int = 30) -> tuple[dict[str, dict[str, float
     reference_ms: list[float] = []
     identical = True
     d_state, f_state = DeciderState(), FsmState()
-    for k in range(cycles + 3):
-        stamp = k * 0.1
-        objects = scene.objects(stamp)
-        t0 = time.perf_counter()
-        predicted = predictor.step(objects.objects, stamp)
-        t1 = time.perf_counter()
-        message = to_message(predicted, objects.objects, stamp=stamp, source_seq=k, map_ref=v2.MapRef.of(lanes))
-        inputs = DeciderInputs(message, scene.ego(stamp), route, stop_lines, lanes)
-        t2 = time.perf_counter()
-        decision, next_state = decider_core.decide(inputs, d_state, dp, stamp)
-        t3 = time.perf_counter()
-        ego = scene.ego(stamp)
-        f_inputs = FsmInputs(decision=decision_from_message(decision), ego_speed=ego.speed)
-        t4 = time.perf_counter()
-        f_state, _ = fsm_transition(f_state, f_inputs, fp, stamp)
-        t5 = time.perf_counter()
-        if k % 5 == 0:
-            r0 = time.perf_counter()
-            ref_decision, _ = decider_reference.decide(inputs, d_state, dp, stamp)
-            reference_ms.append((time.perf_counter() - r0) * 1e3)
-            identical &= _same_decision(decision, ref_decision)
-        d_state = next_state
-        if k >= 3:  # the first cycles fill caches
-            times["prediction"].append((t1 - t0) * 1e3)
-            times["decider"].append((t3 - t2) * 1e3)
-            times["fsm"].append((t5 - t4) * 1e3)
+    threshold = gc.get_threshold()
+    try:
+        for k in range(cycles + 3):
+            if k == 3:  # the first cycles fill caches
+                settle_gc()
+            stamp = k * 0.1
+            objects = scene.objects(stamp)
+            t0 = time.perf_counter()
+            predicted = predictor.step(objects.objects, stamp)
+            t1 = time.perf_counter()
+            message = to_message(predicted, objects.objects, stamp=stamp, source_seq=k, map_ref=v2.MapRef.of(lanes))
+            inputs = DeciderInputs(message, scene.ego(stamp), route, stop_lines, lanes)
+            t2 = time.perf_counter()
+            decision, next_state = decider_core.decide(inputs, d_state, dp, stamp)
+            t3 = time.perf_counter()
+            ego = scene.ego(stamp)
+            f_inputs = FsmInputs(decision=decision_from_message(decision), ego_speed=ego.speed)
+            t4 = time.perf_counter()
+            f_state, _ = fsm_transition(f_state, f_inputs, fp, stamp)
+            t5 = time.perf_counter()
+            if k % 5 == 0:
+                r0 = time.perf_counter()
+                ref_decision, _ = decider_reference.decide(inputs, d_state, dp, stamp)
+                reference_ms.append((time.perf_counter() - r0) * 1e3)
+                identical &= _same_decision(decision, ref_decision)
+            d_state = next_state
+            if k >= 3:
+                times["prediction"].append((t1 - t0) * 1e3)
+                times["decider"].append((t3 - t2) * 1e3)
+                times["fsm"].append((t5 - t4) * 1e3)
+    finally:
+        gc.unfreeze()
+        gc.set_threshold(*threshold)
     stats = {k: {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99))} for k, v in times.items()}
     ratio = float(np.median(reference_ms) / stats["decider"]["p50"]) if reference_ms else float("nan")
     return stats, ratio, identical
