@@ -185,7 +185,7 @@ class PredictedObjects(Message):
             points, lens = _unpacked(modes)
         else:
             points, lens = _joined([m.trajectory for m in modes])
-        problem = _first_bad_point(points, lens)
+        problem = first_bad_point(points, lens)
         if problem is not None:
             k, row, what = problem
             i, j = _mode_at(self.objects, k)
@@ -227,7 +227,7 @@ def _joined(arrays: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(arrays), np.fromiter(map(len, arrays), dtype=np.int64, count=len(arrays))
 
 
-def _first_bad_point(points: np.ndarray, lens: np.ndarray) -> tuple[int, int, str] | None:
+def first_bad_point(points: np.ndarray, lens: np.ndarray) -> tuple[int, int, str] | None:
     """(trajectory, row, problem) of the first point that is not finite, has t < 0, or goes
     back in time; None when all are valid. One pass over the points of all trajectories,
     one after the other in ``points``, ``lens`` of them each."""

@@ -36,7 +36,7 @@ from giveway.schemas.v1.common import (
     Seconds,
 )
 from giveway.schemas.v1.objects import ObjectClass, TurnSignal
-from giveway.schemas.v2.prediction import POINT_FIELDS, MapRef, ModeKind
+from giveway.schemas.v2.prediction import POINT_FIELDS, MapRef, ModeKind, first_bad_point
 
 STATE_FIELDS = ("x", "y", "z", "yaw", "v", "width", "length", "height")
 MAX_AGENT_LANES = 16
@@ -94,20 +94,20 @@ class _Packed:
                     f"{len(value)} bytes are not a whole number of {width}-byte rows ({self._shape()} {self.dtype.str})"
                 )
             array = np.frombuffer(value, dtype=self.dtype)
+            if self.columns is not None:
+                array = array.reshape(-1, self.columns)
         elif isinstance(value, np.ndarray | list | tuple):
-            array = self._converted(np.asarray(value) if len(value) else np.zeros(0, dtype=self.dtype))
+            empty = np.zeros((0,) if self.columns is None else (0, self.columns), dtype=self.dtype)
+            given = np.asarray(value)
+            array = self._converted(given if given.size or given.ndim != 1 else empty)
         else:
             raise ValueError(
                 f"expected packed {self.dtype.str} values (msgpack bin, {self._shape()}), got {type(value).__name__}"
             )
-        if self.columns is None:
-            if array.ndim != 1:
-                raise ValueError(f"expected a one-dimensional array, got shape {array.shape}")
-        else:
-            if array.ndim == 1:
-                array = array.reshape(-1, self.columns)
-            if array.ndim != 2 or array.shape[1] != self.columns:
-                raise ValueError(f"expected an (n, {self.columns}) array, got shape {array.shape}")
+        want = 1 if self.columns is None else 2
+        if array.ndim != want or (self.columns is not None and array.shape[1] != self.columns):
+            shape = "a one-dimensional array" if self.columns is None else f"an (n, {self.columns}) array"
+            raise ValueError(f"expected {shape}, got shape {array.shape}")
         array.flags.writeable = False
         return array
 
@@ -293,24 +293,12 @@ def _point_values(msg: PredictedObjects) -> str | None:
     points, counts = msg.points, msg.point_counts
     if not len(points):
         return None
-    starts = np.cumsum(counts) - counts
-    t = points[:, 0]
-    finite = np.isfinite(points).all(axis=1)
-    backwards = np.zeros(len(t), dtype=bool)
-    backwards[1:] = t[1:] < t[:-1]
-    backwards[starts] = t[starts] < 0.0
-    bad = ~finite | backwards
-    if not bad.any():
+    problem = first_bad_point(points, counts)
+    if problem is None:
         return None
-    at = int(np.argmax(bad))
-    k = int(np.searchsorted(starts, at, side="right")) - 1
-    row, p = at - int(starts[k]), points[at]
-    if not finite[at]:
-        j = int(np.argmin(np.isfinite(p)))
-        return f"points[{at}] (mode {k}, row {row}): {POINT_FIELDS[j]} = {p[j]} is not a finite number"
-    if row == 0:
-        return f"points[{at}] (mode {k}, row 0): t = {p[0]} s is negative"
-    return f"points[{at}] (mode {k}, row {row}): t = {p[0]} s is before the previous point's {points[at - 1, 0]} s"
+    k, row, what = problem
+    at = int(counts[:k].sum()) + row
+    return f"points[{at}] (mode {k}, row {row}): {what}"
 
 
 def _rows(cls: type, columns: Any) -> list:

@@ -127,7 +127,8 @@ def fsm(processes, router):
     # A decision waits ego_sync_timeout for its late EgoState, and the EgoState it is then
     # stepped on must be younger than ego_timeout: both above a loaded machine's delays
     # between two messages (the defaults, 0.1 and 0.5 s, are a car's; 0.5 s was passed once
-    # with the machine's two cores busy with an evaluation beside the tests, so the most).
+    # with the machine's two cores busy with an evaluation beside the tests). A decision
+    # waiting for its EgoState must not be taken for a stale one: decision_timeout above it.
     proc = processes.giveway(
         "fsm",
         "serve",
@@ -135,6 +136,8 @@ def fsm(processes, router):
         router,
         "--set",
         "ego_sync_timeout=1.0",
+        "--set",
+        "decision_timeout=2.0",
         "--set",
         "ego_timeout=2.0",
         name="fsm",

@@ -83,22 +83,23 @@ def _broken(msg: v3.PredictedObjects, **changes) -> bytes:
     return msgpack.packb(body, use_bin_type=True)
 
 
-def _f8(edit):
+def _column(dtype: str, edit):
+    """A change of a packed column: its values, edited."""
+
     def change(data: bytes) -> bytes:
-        values = np.frombuffer(data, dtype="<f8").copy()
+        values = np.frombuffer(data, dtype=dtype).copy()
         edit(values)
         return values.tobytes()
 
     return change
+
+
+def _f8(edit):
+    return _column("<f8", edit)
 
 
 def _i4(edit):
-    def change(data: bytes) -> bytes:
-        values = np.frombuffer(data, dtype="<i4").copy()
-        edit(values)
-        return values.tobytes()
-
-    return change
+    return _column("<i4", edit)
 
 
 def _set(index, value):
@@ -159,6 +160,8 @@ def test_columns_built_in_python_keep_their_kind():
         ("track_ids", np.array([1.5]), "integer array"),
         ("track_ids", np.array([2**40]), "values outside"),
         ("states", np.ones((1, 7)), "(n, 8) array"),
+        ("states", np.ones(8), "(n, 8) array, got shape (8,)"),
+        ("track_ids", np.array(3), "one-dimensional array, got shape ()"),
         ("probabilities", np.array(["x"]), "numeric array"),
     ):
         with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace(")", r"\)")):
