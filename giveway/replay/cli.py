@@ -180,7 +180,11 @@ def _run_policy(policy, cases, recording, lanes, *, params, sim, args, origin, d
     from giveway.sim.pipeline import PipelineLink
     from giveway.sim.stack import Stack
 
-    with Stack(args.workdir / "logs") as stack, contextlib.ExitStack() as recording_to:
+    latency = sim.noise[args.noise].latency
+    with (
+        Stack(args.workdir / "logs", settings=loop.flags(perception_latency=latency)) as stack,
+        contextlib.ExitStack() as recording_to,
+    ):
         stack.start(None)
         if args.record is not None:
             from giveway.sim.record import recorded

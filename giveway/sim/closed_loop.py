@@ -2,8 +2,9 @@
 
 Each service's entries become its ``--set KEY=VALUE`` flags (``ClosedLoop.flags``), given
 after the service's own YAML: first ``vehicle.KEY=VALUE`` for ego's capabilities (to the
-services that plan with them), then the service's own entries, then in lockstep its
-wall-clock watchdogs set to ``lockstep_watchdog``. Why each one differs from the default
+services that plan with them), then the service's own entries (and the decider the latency of
+the noise profile's perception), then in lockstep its wall-clock watchdogs set to
+``lockstep_watchdog``. Why each one differs from the default
 is written in the YAML file. ``giveway eval``, ``giveway demo`` (giveway.sim.stack) and
 ``giveway up --episodes`` all start the services with these flags.
 """
@@ -67,13 +68,16 @@ class ClosedLoop(YamlParams):
             raise ValueError(f"not a capability of giveway/runtime/vehicle.yaml: {', '.join(unknown)}")
         return value
 
-    def flags(self, *, lockstep: bool = True) -> dict[str, tuple[str, ...]]:
+    def flags(self, *, lockstep: bool = True, perception_latency: float = 0.0) -> dict[str, tuple[str, ...]]:
         """Per service, its command-line arguments: ``--set KEY=VALUE`` for every entry (the
-        watchdogs' only in ``lockstep``)."""
+        watchdogs' only in ``lockstep``); the decider is told the latency [s] of the
+        perception it gets (a noise profile's ``latency``) when it has one."""
         out = {}
         for service, model in MODELS.items():
             entries = [(f"vehicle.{k}", v) for k, v in self.vehicle.items()] if vehicle_fields(model) else []
             entries += list(self.services.get(service, {}).items())
+            if service == "decider" and perception_latency > 0.0:
+                entries.append(("perception_latency", perception_latency))
             if lockstep:
                 entries += [(name, self.lockstep_watchdog) for name in self.watchdogs.get(service, [])]
             if entries:

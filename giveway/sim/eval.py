@@ -159,16 +159,19 @@ def _checked_inputs(args: argparse.Namespace, policies: list[str]):
     except ParamsError as exc:
         print(f"giveway eval: {exc}", file=sys.stderr)
         return None
-    try:
-        settings = pipeline_settings([*pipeline_file(args.pipeline_params), *args.pipeline_set])
-    except (ValueError, OSError) as exc:
-        print(f"giveway eval: {exc}", file=sys.stderr)
-        return None
     if args.noise not in params.noise:
         print(
             f"giveway eval: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}",
             file=sys.stderr,
         )
+        return None
+    try:
+        settings = pipeline_settings(
+            [*pipeline_file(args.pipeline_params), *args.pipeline_set],
+            perception_latency=params.noise[args.noise].latency,
+        )
+    except (ValueError, OSError) as exc:
+        print(f"giveway eval: {exc}", file=sys.stderr)
         return None
     return params, settings
 
@@ -238,14 +241,15 @@ def pipeline_file(path: str | None) -> list[str]:
     return [f"{service}:{item}" for service, section in data.items() for item in items("", section)]
 
 
-def pipeline_settings(overrides: list[str]) -> dict[str, tuple[str, ...]]:
-    """The closed loop's service settings (closed_loop.yaml) with ``SERVICE:KEY=VALUE``
-    overrides appended (the services apply their ``--set`` flags in order: the last one wins)."""
+def pipeline_settings(overrides: list[str], *, perception_latency: float = 0.0) -> dict[str, tuple[str, ...]]:
+    """The closed loop's service settings (closed_loop.yaml; the decider told the noise
+    profile's ``perception_latency`` [s]) with ``SERVICE:KEY=VALUE`` overrides appended (the
+    services apply their ``--set`` flags in order: the last one wins)."""
     from giveway.sim import closed_loop
     from giveway.sim.stack import SERVICES
 
     names = [name for name, _ in SERVICES]
-    settings = closed_loop.load().flags()
+    settings = closed_loop.load().flags(perception_latency=perception_latency)
     for item in overrides:
         service, sep, assignment = item.partition(":")
         if not sep or "=" not in assignment or service not in names:

@@ -170,6 +170,16 @@ class DeciderParams(YamlParams):
             " its clear_hold, plus a cycle to reach the vehicle"
         ),
     )
+    perception_latency: float = Field(
+        ge=0.0,
+        le=1.0,
+        description=(
+            "[s] how long after an object was seen its ObjectList reaches the pipeline (your"
+            " perception's latency): the decision is on the world of the objects' stamp, ego acts"
+            " on it this much later, so a yielding ego's time costs start ego_start_delay plus"
+            " this later"
+        ),
+    )
     ego_max_speed: float = vehicle_field(
         "max_speed",
         gt=0.0,

@@ -96,15 +96,17 @@ def speed_envelope(frame: RouteFrame, *, k1: int, lanes: dict[str, Lane], params
 
 def start_delay(state: DeciderState, now: float, params: DeciderParams) -> float:
     """[s] how much later than now a yielding ego can start: a Clear moves it only after the
-    FSM's hold, ``ego_start_delay`` after the first Clear. Judged as if ego went at once, the
-    gap behind ego would be shorter by that hold than checked, and ring cars brake hard
-    10-12 m behind ego after it merges."""
+    FSM's hold, ``ego_start_delay`` after the first Clear, and the decision reaches ego
+    ``perception_latency`` after the instant it is on (the objects' stamp). Judged as if ego
+    went at once, the gap behind ego would be shorter by that hold than checked, and ring
+    cars brake hard 10-12 m behind ego after it merges."""
+    full = params.ego_start_delay + params.perception_latency
     if state.last_kind in ("yield", "fail_safe"):
-        return params.ego_start_delay
+        return full
     if state.last_kind == "clear" and state.last_collision is not None:
         # the first Clear came when the decider's own hold ran out
         first_clear = state.last_collision + (params.clear_hold_time if params.hold_enabled else 0.0)
-        return min(params.ego_start_delay, max(0.0, params.ego_start_delay - (now - first_clear)))
+        return min(full, max(0.0, full - (now - first_clear)))
     return 0.0
 
 

@@ -24,6 +24,7 @@ follow_heading: 0.7853981633974483 # [rad] 45°
 lateral_safety: 0.15               # [m]
 longitudinal_safety: 3.5           # [m]
 ego_start_delay: 0.6               # [s] = fsm clear_hold + one cycle
+perception_latency: 0.0            # [s] your perception's latency (the closed loop: the noise profile's)
 slow_agent_threshold: 5.0          # [m/s]
 slow_agent_speed: 5.0              # [m/s]
 slow_agent_acceleration: 1.5       # [m/s²]

@@ -81,12 +81,15 @@ def test_every_message_validates_with_its_channel_schema_and_the_counts_match_th
     assert len(recorded) == sum(seen.values())
     for topic, n in seen.items():
         assert f"  {topic}: {n}\n" in out  # what the demo said it recorded
-    # every decision the demo received is in the recording, in the same order; the
-    # recorder was listening before the demo's bridge, so it has at least as many
+    # every decision the demo received is in the recording, in the same order and none
+    # between them left out; the recorder listens before the demo's link and stops after it,
+    # so it may have more at either end (an answer to the last step arriving after the link
+    # closed is recorded only)
     lines = [json.loads(line)["message"] for line in jsonl.read_text().splitlines()]
     decisions = [r.envelope.message.model_dump(mode="json") for r in recorded if r.stream.path == "decision/yield"]
     assert len(lines) > 100 and len(decisions) >= len(lines)
-    assert decisions[len(decisions) - len(lines):] == lines
+    first = decisions.index(lines[0])
+    assert decisions[first : first + len(lines)] == lines
     # each of the episode's steps: one ObjectList, one EgoState, answered by one decision
     steps = int(out.split("pipeline round trip per step")[1].split(" over ")[1].split(" steps")[0])
     live = [r for r in recorded if r.stream.path == "perception/objects"][-steps:]

@@ -143,6 +143,37 @@ def test_the_start_delay_runs_down_from_the_first_clear():
     assert start_delay(DeciderState(last_kind="committed", last_collision=10.0), 10.7, params) == 0.0
 
 
+def test_perception_latency_starts_a_yielding_ego_later_still():
+    """Objects decided on 0.1 s after they were seen: ego acts on the decision that much later
+    than the instant it is on, on top of the FSM's hold; an ego under way is not delayed."""
+    params = with_params(ego_start_delay=0.6, perception_latency=0.1, clear_hold_time=0.5, hold_enabled=True)
+    assert start_delay(DeciderState(last_kind="yield", last_collision=10.0), 10.3, params) == pytest.approx(0.7)
+    clear = DeciderState(last_kind="clear", last_collision=10.0)
+    assert start_delay(clear, 10.7, params) == pytest.approx(0.5)
+    assert start_delay(clear, 11.3, params) == 0.0
+    assert start_delay(DeciderState(last_kind="clear"), 10.7, params) == 0.0
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_yielding_ego_with_perception_latency_yields_where_its_hold_alone_would_not(impl):
+    """The main-road car of the test above: with a start delay of 0.15 s ego still makes it;
+    with the objects 0.2 s old when decided on, ego goes 0.35 s after the instant they show,
+    and meets the car."""
+    inputs = scenes.highway_merge(main_x=-140.0).inputs()
+    yielded = {}
+    for latency in (0.0, 0.2):
+        params = with_params(
+            follow_time_threshold=0.2, time_threshold=0.2, lead_time_threshold=0.2,
+            emergency_ttc=0.1, follower_deceleration=10.0, ego_max_speed=12.0,
+            ego_start_delay=0.15, perception_latency=latency,
+        )
+        _, fresh = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
+        state = DeciderState(stop_line=fresh.stop_line, last_kind="yield")
+        d, _ = impl.decide(inputs, state, params, scenes.STAMP)
+        yielded[latency] = 40 in getattr(d.decision, "yield_to", [])
+    assert yielded == {0.0: False, 0.2: True}
+
+
 @pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
 def test_a_crossing_car_is_judged_by_the_crossing_window(impl):
     """Figure 4's A3 crosses ego's path (TTC 0.25 s): follow_time_threshold has no say."""

@@ -281,6 +281,24 @@ def test_pipeline_set_appends_to_the_closed_loop_settings_and_rejects_what_it_ca
             pipeline_settings([bad])
 
 
+def test_the_decider_is_told_the_noise_profiles_latency_and_an_override_still_wins():
+    from giveway.runtime.params import load_params
+    from giveway.services.yield_decider.params import DEFAULT_PARAMS as DECIDER_YAML
+    from giveway.services.yield_decider.params import DeciderParams
+    from giveway.sim.eval import pipeline_settings
+
+    def latency(flags: tuple[str, ...]) -> float:
+        sets = [v for k, v in zip(flags[::2], flags[1::2], strict=True) if k == "--set"]
+        return load_params(DeciderParams, DECIDER_YAML, sets).perception_latency
+
+    mild = load().noise["mild"].latency
+    assert mild > 0.0
+    assert latency(pipeline_settings([])["decider"]) == 0.0
+    assert latency(pipeline_settings([], perception_latency=mild)["decider"]) == mild
+    told = pipeline_settings(["decider:perception_latency=0.25"], perception_latency=mild)
+    assert latency(told["decider"]) == 0.25
+
+
 def test_the_closed_loops_settings_load_and_keep_wall_clock_watchdogs_out_of_lockstep():
     from giveway.runtime.params import load_params
     from giveway.services.fsm.params import DEFAULT_PARAMS as FSM_YAML
