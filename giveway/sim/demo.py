@@ -8,13 +8,14 @@ ends with the referee's verdict and writes a bird's-eye PNG to the current folde
 import argparse
 import contextlib
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from giveway.runtime.config import RuntimeConfig
+from giveway.sim import closed_loop, scenarios
 from giveway.sim import params as sim_params
-from giveway.sim import scenarios
 from giveway.sim.bridge_cli import decision_printer, verdict_line
 from giveway.sim.episode import Episode
 from giveway.sim.record import decision_line, jsonl_paths, mcap_paths, recorded
@@ -63,6 +64,9 @@ def run(args: argparse.Namespace) -> int:
     from giveway.sim.plot import birdseye
 
     params = sim_params.load()
+    if args.noise not in params.noise:
+        print(f"giveway demo: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}", file=sys.stderr)
+        return 2
     started = time.monotonic()
 
     def emit(msg: str) -> None:
@@ -76,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {sc.name} episode {sc.episode_seed}: priority flow {sc.density} veh/h, "
             f"ego departs at {sc.ego_depart:.1f} s"
         )
-        with Stack(logs) as stack, contextlib.ExitStack() as recording:
+        settings = closed_loop.load().flags(perception_latency=params.noise[args.noise].latency)
+        with Stack(logs, settings=settings) as stack, contextlib.ExitStack() as recording:
             endpoint = stack.start(sc.net)
             emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")
             for path in _mcaps(args, sc):

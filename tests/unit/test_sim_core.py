@@ -367,3 +367,15 @@ def test_a_bridge_run_starts_its_pipeline_time_after_the_running_pipelines():
     assert stamp_base_after(None, 1000.0) == 0.0  # nobody answering: the simulator's own time
     assert stamp_base_after(123.4, 1000.0) == 1200.0
     assert stamp_base_after(1200.0, 1000.0) == 2200.0
+
+
+def test_demo_refuses_an_unknown_noise_profile_before_it_starts_anything(capsys):
+    import argparse
+
+    from giveway.sim import demo
+
+    parser = argparse.ArgumentParser()
+    demo.add_arguments(parser)
+    assert demo.run(parser.parse_args(["--noise", "nope"])) == 2
+    err = capsys.readouterr().err
+    assert "unknown noise profile 'nope'" in err and "mild" in err
