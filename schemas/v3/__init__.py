@@ -3,6 +3,8 @@
 stays registered for its consumers); a v3 model reuses the parts that did not change."""
 
 from giveway.schemas.v3.prediction import (
+    MAX_AGENT_LANES,
+    MAX_MODE_LANES,
     STATE_FIELDS,
     PredictedAgent,
     PredictedMode,
@@ -13,6 +15,8 @@ from giveway.schemas.v3.prediction import (
 )
 
 __all__ = [
+    "MAX_AGENT_LANES",
+    "MAX_MODE_LANES",
     "STATE_FIELDS",
     "PredictedAgent",
     "PredictedMode",

@@ -16,6 +16,7 @@ Agent ``i`` has ``mode_counts[i]`` modes, the next ones in the mode columns, and
 from itertools import repeat
 from typing import Annotated, Any, NamedTuple
 
+import annotated_types
 import numpy as np
 from pydantic import (
     Field,
@@ -35,16 +36,29 @@ from giveway.schemas.v1.common import (
     Message,
     Seconds,
 )
-from giveway.schemas.v1.objects import ObjectClass, TurnSignal
+from giveway.schemas.v1.objects import ObjectClass, TrackedObject, TurnSignal
 from giveway.schemas.v2.prediction import POINT_FIELDS, MapRef, ModeKind, first_bad_point
 
 STATE_FIELDS = ("x", "y", "z", "yaw", "v", "width", "length", "height")
 MAX_AGENT_LANES = 16
 MAX_MODE_LANES = 64
-# [min, max] of each state column, and whether the minimum itself is allowed (as
-# TrackedObject's fields: v in [-5, 100] m/s, 0 < width <= 5 m, 0 < length <= 30 m, 0 < height <= 6 m)
-_STATE_BOUNDS = {"v": (-5.0, 100.0, True), "width": (0.0, 5.0, False), "length": (0.0, 30.0, False),
-                 "height": (0.0, 6.0, False)}
+
+
+def _field_bounds(name: str) -> tuple[float, float, bool]:
+    """[min, max] of TrackedObject's field ``name``, and whether the minimum itself is allowed."""
+    low, high, closed = -float("inf"), float("inf"), True
+    for limit in TrackedObject.model_fields[name].metadata:
+        if isinstance(limit, annotated_types.Ge):
+            low, closed = float(limit.ge), True
+        elif isinstance(limit, annotated_types.Gt):
+            low, closed = float(limit.gt), False
+        elif isinstance(limit, annotated_types.Le):
+            high = float(limit.le)
+    return low, high, closed
+
+
+# the state columns that TrackedObject bounds (v in [-5, 100] m/s, 0 < width <= 5 m, ...), as it does
+_STATE_BOUNDS = {name: _field_bounds(name) for name in ("v", "width", "length", "height")}
 
 
 class TrackedState(NamedTuple):
@@ -335,7 +349,9 @@ def from_v2(msg: Any) -> PredictedObjects:
     return PredictedObjects(
         stamp=msg.stamp, source_stamp=msg.source_stamp, source_seq=msg.source_seq, map=msg.map,
         track_ids=np.array([o.track_id for o in objects], dtype=np.int64),
-        states=np.array([[getattr(o, f) for f in STATE_FIELDS] for o in objects], dtype=float).reshape(-1, 8),
+        states=np.array([[getattr(o, f) for f in STATE_FIELDS] for o in objects], dtype=float).reshape(
+            -1, len(STATE_FIELDS)
+        ),
         object_classes=[o.object_class for o in objects],
         turn_signals=[o.turn_signal for o in objects],
         lane_counts=np.array([len(o.lane_ids) for o in msg.objects], dtype=np.int64),

@@ -60,14 +60,14 @@ def to_message(
     map_ref: v2.MapRef | None = None,
 ) -> v3.PredictedObjects:
     """PredictedObjects v3 answering the ObjectList ``objects`` (its stamp and envelope seq),
-    predicted on the map ``map_ref`` (None: without a map). Each agent keeps its first 16
-    lane ids, each mode its first 64; probabilities are clamped to [0, 1]. Anything the
-    schema refuses raises its error."""
+    predicted on the map ``map_ref`` (None: without a map). Each agent keeps its first
+    ``MAX_AGENT_LANES`` lane ids, each mode its first ``MAX_MODE_LANES``; probabilities are
+    clamped to [0, 1]. Anything the schema refuses raises its error."""
     agents = result.agents
     tracked = [objects[a.index] for a in agents]
     modes = [m for a in agents for m in a.modes]
-    agent_lanes = [a.lane_ids[:16] for a in agents]
-    mode_lanes = [m.lane_ids[:64] for m in modes]
+    agent_lanes = [a.lane_ids[:v3.MAX_AGENT_LANES] for a in agents]
+    mode_lanes = [m.lane_ids[:v3.MAX_MODE_LANES] for m in modes]
     trajectories = [m.trajectory for m in modes]
     return v3.PredictedObjects(
         stamp=stamp, source_stamp=stamp, source_seq=source_seq, map=map_ref,
@@ -136,12 +136,12 @@ def _checked_message(
         return None
     predicted, mode_fields, trajectories = [], [], []
     for agent in agents:
-        obj, lane_ids = objects[agent.index], list(agent.lane_ids[:16])
+        obj, lane_ids = objects[agent.index], list(agent.lane_ids[:v3.MAX_AGENT_LANES])
         if not isinstance(obj, TrackedObject) or not _identifiers(lane_ids) or not 1 <= len(agent.modes) <= MAX_MODES:
             return None
         modes, total = [], 0.0
         for kind, probability, mode_lanes, trajectory in agent.modes:
-            mode_lanes = list(mode_lanes[:64])
+            mode_lanes = list(mode_lanes[:v3.MAX_MODE_LANES])
             if (
                 type(kind) is not str
                 or kind not in _V2_KINDS
@@ -213,12 +213,12 @@ def _validated_message(
     predicted = [
         agent_of(
             object=objects[agent.index],
-            lane_ids=list(agent.lane_ids)[:16],
+            lane_ids=list(agent.lane_ids)[:v3.MAX_AGENT_LANES],
             modes=[
                 mode(
                     kind=m.kind,
                     probability=_probability(m.probability),
-                    lane_ids=list(m.lane_ids)[:64],
+                    lane_ids=list(m.lane_ids)[:v3.MAX_MODE_LANES],
                     trajectory=m.trajectory,
                 )
                 for m in agent.modes
@@ -276,11 +276,13 @@ def to_v1_message(
                 build(
                     kind=m.kind,
                     probability=_probability(m.probability),
-                    lane_ids=list(m.lane_ids)[:64],
+                    lane_ids=list(m.lane_ids)[:v3.MAX_MODE_LANES],
                     trajectory=trajectory,
                 )
             )
         predicted.append(
-            v1.PredictedObject(object=objects[agent.index], lane_ids=list(agent.lane_ids)[:16], modes=modes)
+            v1.PredictedObject(
+                object=objects[agent.index], lane_ids=list(agent.lane_ids)[:v3.MAX_AGENT_LANES], modes=modes
+            )
         )
     return v1.PredictedObjects(stamp=stamp, source_stamp=stamp, source_seq=source_seq, objects=predicted)
