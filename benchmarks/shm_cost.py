@@ -13,6 +13,7 @@ each process's CPU ms per message (user + system, all threads, from /proc).
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -20,7 +21,7 @@ import time
 import numpy as np
 import zenoh
 
-from giveway.bench.pipeline import process_work
+from giveway.bench.pipeline import ProcessWork
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 
 _SUBSCRIBER = r"""
@@ -73,7 +74,8 @@ def trial(size: int, *, variant: str, count: int, rate: float, port: int) -> tup
             pub.put(warm)
             time.sleep(0.02)
         time.sleep(0.5)
-        me0, sub0 = process_work_self(), process_work(sub.pid)
+        me, them = ProcessWork(os.getpid()), ProcessWork(sub.pid)
+        me0, sub0 = me.sample()[0], them.sample()
         period = 1.0 / rate
         next_at = time.perf_counter()
         for _ in range(count):
@@ -81,7 +83,7 @@ def trial(size: int, *, variant: str, count: int, rate: float, port: int) -> tup
             next_at += period
             time.sleep(max(0.0, next_at - time.perf_counter()))
         time.sleep(0.5)
-        me1, sub1 = process_work_self(), process_work(sub.pid)
+        me1, sub1 = me.sample()[0], them.sample()
         sub.stdin.write("\n")
         sub.stdin.flush()
         arrived = int(sub.stdout.readline())
@@ -90,12 +92,6 @@ def trial(size: int, *, variant: str, count: int, rate: float, port: int) -> tup
         session.close()
         sub.kill()
         sub.wait()
-
-
-def process_work_self() -> float:
-    import os
-
-    return process_work(os.getpid())[0]
 
 
 def main() -> None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
-from giveway.bench.pipeline import process_work
+from giveway.bench.pipeline import ProcessWork
 from giveway.launcher import processes
 from giveway.runtime.config import RuntimeConfig, zenoh_config
 from giveway.schemas import KeySpace
@@ -122,7 +122,8 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
         _warm_up(publisher, filler, probes.sent_at, probes.lock)
         period = 1.0 / rate
         count = int(seconds * rate)
-        at_start = [process_work(r.pid) for r in relays]
+        counters = [ProcessWork(r.pid) for r in relays]
+        at_start = [c.sample() for c in counters]
         next_at = time.perf_counter()
         for probe in range(count):
             with probes.lock:
@@ -133,8 +134,8 @@ def measure_floor(router: str, sizes: list[int], *, rate: float, seconds: float,
         time.sleep(0.5)
         work = {
             name: (cpu - cpu0, switches - switches0)
-            for name, r, (cpu0, switches0) in zip(STAGE_NAMES, relays, at_start, strict=True)
-            for cpu, switches in [process_work(r.pid)]
+            for name, c, (cpu0, switches0) in zip(STAGE_NAMES, counters, at_start, strict=True)
+            for cpu, switches in [c.sample()]
         }
         return probes.result(count, work)
     finally:

@@ -82,21 +82,30 @@ class RunResult:
                 for s, v in self.stage_ms.items() if v}
 
 
-def process_work(pid: int) -> tuple[float, int]:
+class ProcessWork:
     """[s] CPU time (user + system, all threads) and context switches (all threads) of a
-    process so far. Per cycle, these stay comparable when the machine is loaded and its
-    latencies are not: a change that saves work or thread hand-offs shows here."""
-    with open(f"/proc/{pid}/stat") as stat:
-        fields = stat.read().rsplit(")", 1)[1].split()
-    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    switches = 0
-    for task in os.listdir(f"/proc/{pid}/task"):
-        try:
-            with open(f"/proc/{pid}/task/{task}/status") as status:
-                switches += sum(int(line.split()[1]) for line in status if "ctxt_switches" in line)
-        except OSError:  # a thread that ended meanwhile
-            continue
-    return cpu, switches
+    process so far, each ``sample()``. Per cycle, these stay comparable when the machine is
+    loaded and its latencies are not: a change that saves work or thread hand-offs shows
+    here. The kernel counts a process's switches per thread only, and forgets a thread's when
+    it ends, so each thread's count is kept as last sampled: a thread that ended since keeps
+    that count (its switches after the sample before are not seen), and the total never goes
+    back. CPU time includes ended threads (the kernel keeps it per process)."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self._switches: dict[str, int] = {}  # per thread id, as last sampled
+
+    def sample(self) -> tuple[float, int]:
+        with open(f"/proc/{self.pid}/stat") as stat:
+            fields = stat.read().rsplit(")", 1)[1].split()
+        cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        for task in os.listdir(f"/proc/{self.pid}/task"):
+            try:
+                with open(f"/proc/{self.pid}/task/{task}/status") as status:
+                    self._switches[task] = sum(int(line.split()[1]) for line in status if "ctxt_switches" in line)
+            except OSError:  # a thread that ended meanwhile
+                continue
+        return cpu, sum(self._switches.values())
 
 
 def source_seq_of(data: bytes) -> int | None:
@@ -181,10 +190,12 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
         pubs["ego/route"].put(scene.route(0.0))
         total = int((warmup + seconds) * rate)
         first_measured = int(warmup * rate)
-        rss, work_at_start = _drive(stack, scene, pubs, hops, rate=rate, total=total, first_measured=first_measured)
+        counters = _counters(stack)
+        rss, work_at_start = _drive(stack, scene, pubs, hops, counters, rate=rate, total=total,
+                                    first_measured=first_measured)
         time.sleep(1.0)
         work = {name: (cpu - work_at_start[name][0], switches - work_at_start[name][1])
-                for name, (cpu, switches) in _work(stack).items() if name in work_at_start}
+                for name, (cpu, switches) in _work(counters).items() if name in work_at_start}
         cycles = max(total - first_measured, 1)
         for sub in raw_subs:
             sub.undeclare()
@@ -196,7 +207,8 @@ def run_pipeline(stack: Stack, n_agents: int, *, rate: float, seconds: float, wa
         node.close()
 
 
-def _drive(stack: Stack, scene: SyntheticScene, pubs: dict, hops: _Hops, *, rate: float, total: int,
+def _drive(stack: Stack, scene: SyntheticScene, pubs: dict, hops: _Hops, counters: dict[str, ProcessWork], *,
+           rate: float, total: int,
            first_measured: int) -> tuple[list[dict[str, float]], dict[str, tuple[float, int]]]:
     """Publish ego's state and the objects ``total`` times at ``rate``, timing those from
     ``first_measured`` on; returns the services' memory once a second and their work so far
@@ -214,7 +226,7 @@ def _drive(stack: Stack, scene: SyntheticScene, pubs: dict, hops: _Hops, *, rate
         started = time.perf_counter()
         seq = pubs["perception/objects"].put(objects)
         if k == first_measured:
-            work_at_start = _work(stack)
+            work_at_start = _work(counters)
         if k >= first_measured:
             hops.sent_at[seq] = started
         if k % max(int(rate), 1) == 0:
@@ -224,13 +236,18 @@ def _drive(stack: Stack, scene: SyntheticScene, pubs: dict, hops: _Hops, *, rate
     return rss, work_at_start
 
 
-def _work(stack: Stack) -> dict[str, tuple[float, int]]:
+def _counters(stack: Stack) -> dict[str, ProcessWork]:
     # the router too (it only brokers discovery: the services' peers link directly) and
     # this process, which publishes the scene and listens on every hop
+    return {name: ProcessWork(pid) for name, pid in {**{n: p.pid for n, p in stack.procs.items()},
+                                                     "bench": os.getpid()}.items()}
+
+
+def _work(counters: dict[str, ProcessWork]) -> dict[str, tuple[float, int]]:
     work = {}
-    for name, pid in {**{n: p.pid for n, p in stack.procs.items()}, "bench": os.getpid()}.items():
+    for name, counter in counters.items():
         try:
-            work[name] = process_work(pid)
+            work[name] = counter.sample()
         except OSError:  # it exited: the run reports the missing answers
             continue
     return work

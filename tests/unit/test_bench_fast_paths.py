@@ -100,9 +100,10 @@ def test_process_work_counts_cpu_and_context_switches_of_all_threads():
     import threading
     import time
 
-    from giveway.bench.pipeline import process_work
+    from giveway.bench.pipeline import ProcessWork
 
-    cpu0, switches0 = process_work(os.getpid())
+    work = ProcessWork(os.getpid())
+    cpu0, switches0 = work.sample()
 
     def burn() -> None:
         deadline = time.thread_time() + 0.2
@@ -113,8 +114,36 @@ def test_process_work_counts_cpu_and_context_switches_of_all_threads():
     worker.start()
     worker.join()
     time.sleep(0.01)  # a voluntary context switch
-    cpu1, switches1 = process_work(os.getpid())
+    cpu1, switches1 = work.sample()
     # /proc counts CPU time in clock ticks (10 ms), sampled: 0.2 s of work shows as
     # 0.2 s give or take a few ticks, never as less than half of it
     assert cpu1 - cpu0 >= 0.1
     assert switches1 > switches0
+
+
+def test_process_work_never_goes_back_when_threads_end():
+    """The kernel forgets an ended thread's context switches; the sampler keeps what it saw
+    of it, so a thread that ran between two samples and ended cannot lower the total."""
+    import os
+    import threading
+    import time
+
+    from giveway.bench.pipeline import ProcessWork
+
+    work = ProcessWork(os.getpid())
+    gone, started = threading.Event(), threading.Event()
+
+    def switching() -> None:
+        for _ in range(50):
+            time.sleep(0.001)  # voluntary context switches, counted on this thread
+        started.set()
+        gone.wait()
+
+    worker = threading.Thread(target=switching)
+    worker.start()
+    started.wait()
+    _, seen = work.sample()  # the worker is alive: its switches are in
+    gone.set()
+    worker.join()
+    _, after = work.sample()
+    assert after >= seen
