@@ -102,6 +102,7 @@ class Recorder:
             self._received += 1
             if self._queued_bytes + len(data) > self._max_bytes:
                 self._dropped[key] = self._dropped.get(key, 0) + 1
+                self._cond.notify_all()  # a count that wait_received waits on
                 return
             self._queue.append((key, data, time.time_ns()))
             self._queued_bytes += len(data)

@@ -1,11 +1,15 @@
 """`giveway eval --jobs N` with the real pipeline: the serial run's JSON, and no process left
 behind after Ctrl-C or a failure (every process it starts carries a mark to find it by)."""
 
+import atexit
+import functools
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import uuid
 from pathlib import Path
 
@@ -17,6 +21,9 @@ from giveway.launcher.processes import child_env
 
 pytestmark = pytest.mark.slow
 EPISODES = ["--suite", "left_turn", "--episodes", "3", "--seed", "1"]
+# short episodes of three generated families, each with a network of its own
+SCENARIOS = ["roundabout:1", "on_ramp:3", "t_junction:11"]
+GENERATED = ["--suite", ",".join(SCENARIOS), "--episodes", "1", "--seed", "1"]
 
 
 def _eval(tmp_path: Path, name: str, *args: str, tag: str = "") -> subprocess.Popen:
@@ -45,24 +52,46 @@ def _finish(proc: subprocess.Popen, timeout: float = 300) -> tuple[int, str]:
     return proc.returncode, err
 
 
-def test_two_jobs_give_the_serial_runs_json(tmp_path: Path) -> None:
-    outs = {}
-    for jobs in ("1", "2"):
-        out = tmp_path / f"jobs{jobs}.json"
-        decisions = tmp_path / f"jobs{jobs}.jsonl"
-        rc, err = _finish(_eval(
-            tmp_path, jobs, *EPISODES, "--policy", "giveway,never-yield", "--jobs", jobs,
-            "--json", str(out), "--decisions", str(decisions),
-        ))
-        assert rc == 0, err[-3000:]
-        outs[jobs] = out.read_bytes()
-        rows = [json.loads(line) for line in decisions.read_text().splitlines()]
-        keys = [r["episode"] for r in rows if r["episode"] is not None]
-        assert keys == sorted(keys) and set(keys) == {1000, 1001, 1002}, "episodes in the serial order"
-        assert all(r["episode"] is None for r in rows[: rows.index(next(r for r in rows if r["episode"]))])
-    assert outs["1"] == outs["2"]
-    per_episode = json.loads(outs["2"])["policies"]["giveway"]["per_episode"]
-    assert [r["episode_seed"] for r in per_episode] == [1000, 1001, 1002]
+@functools.cache
+def serial_run() -> tuple[bytes, list[dict]]:
+    """The serial run of GENERATED (giveway and never-yield), its JSON and decisions: run once,
+    the reference of every test here and in test_sim_eval_ray that runs the same episodes
+    side by side."""
+    folder = Path(tempfile.mkdtemp(prefix="giveway-serial-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return run_generated(folder, "serial")
+
+
+def run_generated(folder: Path, name: str, *extra: str) -> tuple[bytes, list[dict]]:
+    """GENERATED with both policies and ``extra`` flags: the JSON's bytes and the decisions."""
+    out, lines = folder / f"{name}.json", folder / f"{name}.jsonl"
+    rc, err = _finish(_eval(
+        folder, name, *GENERATED, "--policy", "giveway,never-yield", *extra,
+        "--json", str(out), "--decisions", str(lines),
+    ))
+    assert rc == 0, err[-3000:]
+    return out.read_bytes(), [json.loads(line) for line in lines.read_text().splitlines()]
+
+
+def assert_serial_order(decisions: list[dict]) -> None:
+    """The decisions of every episode come in the serial run's order of scenarios, none of an
+    episode after the next one's has begun."""
+    names = [r["scenario"] for r in decisions if r["episode"] is not None]
+    runs = [name for k, name in enumerate(names) if k == 0 or names[k - 1] != name]
+    assert runs == SCENARIOS, runs
+
+
+def test_two_jobs_give_the_serial_runs_json_on_generated_scenarios(tmp_path: Path) -> None:
+    # three families: each episode its own network, the map service follows it
+    serial, serial_decisions = serial_run()
+    parallel, decisions = run_generated(tmp_path, "jobs2", "--jobs", "2")
+    assert parallel == serial
+    assert_serial_order(serial_decisions)
+    assert_serial_order(decisions)
+    assert all(r["episode"] is None for r in decisions[: decisions.index(next(r for r in decisions if r["episode"]))])
+    summary = json.loads(serial)["policies"]["giveway"]
+    assert list(summary["per_family"]) == ["roundabout", "on_ramp", "t_junction"] and summary["episodes"] == 3
+    assert [r["scenario"] for r in summary["per_episode"]] == SCENARIOS
 
 
 def _cmdline(pid: int) -> list[str]:
@@ -119,19 +148,3 @@ def test_a_workers_failure_fails_the_run_and_stops_every_pipeline(tmp_path: Path
     assert not (tmp_path / "x.json").exists()
     # the workers' routers close their Zenoh sessions on SIGTERM: seconds on a loaded machine
     assert wait_until(lambda: not instance.marked(tag), timeout=60), _left(tag)
-
-
-def test_two_jobs_give_the_serial_runs_json_on_generated_scenarios(tmp_path: Path) -> None:
-    # three families: each episode its own network, the map service follows it
-    outs = {}
-    for jobs in ("1", "2"):
-        out = tmp_path / f"gen{jobs}.json"
-        rc, err = _finish(_eval(
-            tmp_path, f"gen{jobs}", "--suite", "roundabout:3,on_ramp:2,u_turn:1", "--episodes", "1",
-            "--policy", "giveway", "--jobs", jobs, "--json", str(out),
-        ))
-        assert rc == 0, err[-3000:]
-        outs[jobs] = out.read_bytes()
-    assert outs["1"] == outs["2"]
-    summary = json.loads(outs["1"])["policies"]["giveway"]
-    assert list(summary["per_family"]) == ["roundabout", "on_ramp", "u_turn"] and summary["episodes"] == 3

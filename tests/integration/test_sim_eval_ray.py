@@ -1,34 +1,25 @@
 """`giveway eval --ray local --jobs 2`: the episodes on two actors of a Ray instance started
-for the run, each with its own pipeline, give the serial run's JSON and decisions; a
-failing actor fails the run and leaves no pipeline behind."""
+for the run, each with its own pipeline, give the serial run's JSON and its decisions in
+its order (the serial run is test_sim_eval_jobs's); a failing actor fails the run and leaves
+no pipeline behind."""
 
-import json
 import uuid
 from pathlib import Path
 
 import pytest
 from conftest import wait_until
-from test_sim_eval_jobs import EPISODES, _eval, _finish, _left
+from test_sim_eval_jobs import EPISODES, _eval, _finish, _left, assert_serial_order, run_generated, serial_run
 
 pytestmark = pytest.mark.slow
 pytest.importorskip("ray", reason="the ray extra is part of dev")
 
 
 def test_ray_actors_give_the_serial_runs_json_and_decisions(tmp_path: Path) -> None:
-    outs, decisions = {}, {}
-    for name, extra in (("serial", ()), ("ray", ("--ray", "local", "--jobs", "2"))):
-        out, lines = tmp_path / f"{name}.json", tmp_path / f"{name}.jsonl"
-        rc, err = _finish(_eval(
-            tmp_path, name, *EPISODES, "--policy", "giveway,never-yield", *extra,
-            "--json", str(out), "--decisions", str(lines),
-        ))
-        assert rc == 0, err[-3000:]
-        outs[name] = out.read_bytes()
-        decisions[name] = [json.loads(line) for line in lines.read_text().splitlines()]
-    assert outs["serial"] == outs["ray"]
-    for rows in decisions.values():
-        keys = [r["episode"] for r in rows if r["episode"] is not None]
-        assert keys == sorted(keys) and set(keys) == {1000, 1001, 1002}, "episodes in the serial order"
+    serial, serial_decisions = serial_run()
+    out, decisions = run_generated(tmp_path, "ray", "--ray", "local", "--jobs", "2")
+    assert out == serial
+    assert_serial_order(decisions)
+    assert len(decisions) == len(serial_decisions)
 
 
 def test_a_failing_ray_actor_fails_the_run_and_stops_every_pipeline(tmp_path: Path) -> None:
