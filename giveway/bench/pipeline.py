@@ -239,8 +239,9 @@ def _drive(stack: Stack, scene: SyntheticScene, pubs: dict, hops: _Hops, counter
 def _counters(stack: Stack) -> dict[str, ProcessWork]:
     # the router too (it only brokers discovery: the services' peers link directly) and
     # this process, which publishes the scene and listens on every hop
-    return {name: ProcessWork(pid) for name, pid in {**{n: p.pid for n, p in stack.procs.items()},
-                                                     "bench": os.getpid()}.items()}
+    counters = {name: ProcessWork(proc.pid) for name, proc in stack.procs.items()}
+    counters["bench"] = ProcessWork(os.getpid())
+    return counters
 
 
 def _work(counters: dict[str, ProcessWork]) -> dict[str, tuple[float, int]]:

@@ -96,8 +96,10 @@ def _sim_params(noise: str):
     from giveway.sim.params import load as sim_load
 
     sim = sim_load()
-    if noise not in sim.noise:
-        raise SystemExit(f"giveway replay: --noise {noise!r}: no such profile (known: {', '.join(sorted(sim.noise))})")
+    try:
+        sim.noise_profile(noise)
+    except ValueError as exc:
+        raise SystemExit(f"giveway replay: --noise: {exc}") from None
     return sim
 
 

@@ -64,8 +64,10 @@ def run(args: argparse.Namespace) -> int:
     from giveway.sim.plot import birdseye
 
     params = sim_params.load()
-    if args.noise not in params.noise:
-        print(f"giveway demo: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}", file=sys.stderr)
+    try:
+        latency = params.noise_profile(args.noise).latency
+    except ValueError as exc:
+        print(f"giveway demo: {exc}", file=sys.stderr)
         return 2
     started = time.monotonic()
 
@@ -80,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             f"scenario {sc.name} episode {sc.episode_seed}: priority flow {sc.density} veh/h, "
             f"ego departs at {sc.ego_depart:.1f} s"
         )
-        settings = closed_loop.load().flags(perception_latency=params.noise[args.noise].latency)
+        settings = closed_loop.load().flags(perception_latency=latency)
         with Stack(logs, settings=settings) as stack, contextlib.ExitStack() as recording:
             endpoint = stack.start(sc.net)
             emit(f"router on {endpoint}; started map, prediction, decider, fsm (logs in {logs})")

@@ -159,16 +159,10 @@ def _checked_inputs(args: argparse.Namespace, policies: list[str]):
     except ParamsError as exc:
         print(f"giveway eval: {exc}", file=sys.stderr)
         return None
-    if args.noise not in params.noise:
-        print(
-            f"giveway eval: unknown noise profile {args.noise!r}; known: {sorted(params.noise)}",
-            file=sys.stderr,
-        )
-        return None
     try:
         settings = pipeline_settings(
             [*pipeline_file(args.pipeline_params), *args.pipeline_set],
-            perception_latency=params.noise[args.noise].latency,
+            perception_latency=params.noise_profile(args.noise).latency,
         )
     except (ValueError, OSError) as exc:
         print(f"giveway eval: {exc}", file=sys.stderr)

@@ -117,6 +117,12 @@ class SimParams(_SimSection):
     baselines: BaselineParams = Field(description="[-] the policies without a pipeline")
     noise: dict[str, NoiseProfile] = Field(description="[-] named perception noise profiles")
 
+    def noise_profile(self, name: str) -> NoiseProfile:
+        """The noise profile ``name``; a ValueError naming the known ones if there is none."""
+        if name not in self.noise:
+            raise ValueError(f"unknown noise profile {name!r}; known: {sorted(self.noise)}")
+        return self.noise[name]
+
 
 def load(path: str | Path | None = None, overrides: list[str] | None = None) -> SimParams:
     """sim.yaml, the user's file ``path`` merged over it, then ``overrides``."""
