@@ -33,7 +33,7 @@ _MiB = 1 << 20
 
 _REGISTERED = (
     Stream("map/lanes", v1.MapLanes, 1, 0, True, "map", "latched, on load", 256 * _MiB),
-    Stream("map/stop_lines", v1.StopLines, 1, 0, True, "map", "latched, on load", 16 * _MiB),
+    Stream("map/stop_lines", v1.StopLines, 1, 1, True, "map", "latched, on load", 16 * _MiB),
     Stream("ego/state", v1.EgoState, 1, 0, False, "sim_bridge", "10 Hz", 64 * 1024),
     Stream("ego/route", v1.EgoRoute, 1, 0, True, "sim_bridge", "latched, on change", 16 * _MiB),
     Stream("perception/objects", v1.ObjectList, 1, 1, False, "sim_bridge", "10 Hz", 8 * _MiB),

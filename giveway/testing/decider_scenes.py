@@ -176,7 +176,11 @@ def ego_at(
 
 
 def stop_line(
-    line_id: str, ln: Lane, kind: str = "yield", right_of_way: Sequence[str] | None = None
+    line_id: str,
+    ln: Lane,
+    kind: str = "yield",
+    right_of_way: Sequence[str] | None = None,
+    by_link: dict[str, list[str]] | None = None,
 ) -> StopLine:
     x, y, yaw = ln.waypoints[-1]
     return StopLine(
@@ -186,6 +190,7 @@ def stop_line(
         kind=kind,
         source="scenes",
         right_of_way_lanes=list(right_of_way) if right_of_way is not None else None,
+        right_of_way_by_link=by_link,
     )
 
 

@@ -53,6 +53,14 @@ class StopLine(Message):
         description="successor lanes whose link gives way here (e.g. only the left turn of a main-road lane); "
         "None: every link leaving the lane",
     )
+    right_of_way_by_link: (
+        Annotated[dict[Identifier, Annotated[list[Identifier], Field(max_length=256)]], Field(max_length=64)] | None
+    ) = Field(
+        default=None,
+        description="per link leaving the lane (keyed by its successor lane), the lanes with priority over that "
+        "link, where the map states it: a minor road's straight link gives way to the main road, its left turn "
+        "to the oncoming minor road as well; None: right_of_way_lanes for every link (since 1.1)",
+    )
 
 
 class StopLines(Message):

@@ -52,6 +52,8 @@ class StopLineData:
     source: str
     right_of_way_lanes: tuple[str, ...] | None = None
     yield_links: tuple[str, ...] | None = None  # successors that give way here; None: all
+    # (successor, its priority lanes) per link leaving the lane; None: right_of_way_lanes for all
+    right_of_way_by_link: tuple[tuple[str, tuple[str, ...]], ...] | None = None
 
 
 @dataclass
@@ -114,6 +116,9 @@ class MapModel:
                     source=s.source,
                     right_of_way_lanes=None if s.right_of_way_lanes is None else tuple(s.right_of_way_lanes),
                     yield_links=None if s.yield_links is None else tuple(s.yield_links),
+                    right_of_way_by_link=None
+                    if s.right_of_way_by_link is None
+                    else tuple((k, tuple(v)) for k, v in s.right_of_way_by_link.items()),
                 )
                 for s in stop_lines.stop_lines
             ],
@@ -216,4 +221,7 @@ def _stop_message(s: StopLineData) -> StopLine:
         source=s.source,
         right_of_way_lanes=None if s.right_of_way_lanes is None else list(s.right_of_way_lanes),
         yield_links=None if s.yield_links is None else list(s.yield_links),
+        right_of_way_by_link=None
+        if s.right_of_way_by_link is None
+        else {k: list(v) for k, v in s.right_of_way_by_link},
     )

@@ -42,6 +42,8 @@ class _Links:
     minor_links: dict[str, list[str]] = field(default_factory=dict)
     # The incoming lanes whose links the junction lets go before those minor links.
     priority_lanes: dict[str, set[str]] = field(default_factory=dict)
+    # The same per link of a lane that gives way, keyed by the link's successor (via) lane.
+    link_priority: dict[str, dict[str, set[str]]] = field(default_factory=dict)
 
 
 def load_sumo(path: Path, params: MapParams) -> MapModel:
@@ -107,7 +109,9 @@ def _read_links(net, warnings: list[str]) -> _Links:
                 elif conn.getState() in MINOR_STATES:
                     kinds.add(MINOR_STATES[conn.getState()])
                     minor.append(target)
-                    links.priority_lanes.setdefault(lane_id, set()).update(_prohibitor_lanes(conn))
+                    prohibitors = _prohibitor_lanes(conn)
+                    links.priority_lanes.setdefault(lane_id, set()).update(prohibitors)
+                    links.link_priority.setdefault(lane_id, {}).setdefault(target, set()).update(prohibitors)
             links.successors[lane_id] = succ
             if kinds and edge.getFunction() != "internal":
                 links.link_kinds[lane_id] = kinds
@@ -179,9 +183,22 @@ def _stop_lines(links: _Links) -> list[StopLineData]:
                 right_of_way_lanes=tuple(sorted(links.priority_lanes[lane_id] & shapes.keys()))
                 if kind != "traffic_light" and priority
                 else None,
+                right_of_way_by_link=_by_link(links, lane_id) if kind != "traffic_light" and priority else None,
             )
         )
     return stops
+
+
+def _by_link(links: _Links, lane_id: str) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """Per link of ``lane_id`` that gives way (its successor lane), the lanes going first:
+    a minor road's straight link gives way to the main road only, its left turn to the
+    oncoming minor road's straight link too."""
+    shapes = links.shapes
+    return tuple(
+        (target, tuple(sorted(lanes & shapes.keys())))
+        for target, lanes in sorted(links.link_priority.get(lane_id, {}).items())
+        if target in shapes
+    )
 
 
 def _prohibitor_lanes(conn) -> set[str]:

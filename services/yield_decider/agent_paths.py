@@ -106,7 +106,7 @@ def _to_repredict(
     give_way_lanes = {sl.lane: sl for sl in stop_lines.stop_lines if sl.kind in kinds}
     slow = [not skip[i] and abs(obj.object.v) < params.slow_agent_threshold for i, obj in enumerate(objects)]
     # lanes that ego's line gives way to, where the map says: a car waiting there goes before ego
-    over_ego = None if area.stop_line.right_of_way_lanes is None else set(area.stop_line.right_of_way_lanes)
+    over_ego = area.priority_lanes
     waiting = [
         slow[i] and waiting_at_own_line(obj, give_way_lanes, over_ego, params) for i, obj in enumerate(objects)
     ]

@@ -21,6 +21,8 @@ class Area:
     s_end: float  # [m] end of the conflict zone along the route
     distance: float  # [m] ego's front bumper to the stop line, negative once past
     lanes_before: frozenset[str]  # route lanes up to the stop line
+    # lanes with priority over the link ego takes at the line, where the map says; None: unknown
+    priority_lanes: frozenset[str] | None = None
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,7 @@ class LineArea:
     s_stop: float  # [m] along the route
     s_end: float  # [m] end of the conflict zone along the route
     lanes_before: frozenset[str]  # route lanes up to the stop line
+    priority_lanes: frozenset[str] | None = None  # over the link ego takes; None: unknown
 
 
 def find_area(
@@ -65,6 +68,7 @@ def find_area(
         s_end=best.s_end,
         distance=best.s_stop - s_ego - front,
         lanes_before=best.lanes_before,
+        priority_lanes=best.priority_lanes,
     )
 
 
@@ -96,5 +100,24 @@ def line_areas(
             j += 1
         s_end = s_stop + max(params.conflict_zone_length, junction_end - s_stop)
         before = frozenset(ids[i] for i in range(len(ids)) if frame.s[i] <= s_stop)
-        out.append(LineArea(stop_line=line, s_stop=s_stop, s_end=s_end, lanes_before=before | {line.lane}))
+        link = ids[last + 1] if last + 1 < len(ids) else None
+        out.append(
+            LineArea(
+                stop_line=line,
+                s_stop=s_stop,
+                s_end=s_end,
+                lanes_before=before | {line.lane},
+                priority_lanes=priority_over(line, link),
+            )
+        )
     return out
+
+
+def priority_over(line: StopLine, link: str | None) -> frozenset[str] | None:
+    """The lanes with priority over the link into ``link`` (the route's lane after the
+    line's): the map's per-link list where it has one for that link, else the line's own
+    (every link of the lane together); None where the map states none."""
+    by_link = line.right_of_way_by_link
+    if by_link is not None and link in by_link:
+        return frozenset(by_link[link])
+    return None if line.right_of_way_lanes is None else frozenset(line.right_of_way_lanes)

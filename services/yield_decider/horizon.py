@@ -1,6 +1,6 @@
 """The edge of perception: a priority vehicle just beyond ``perception_range`` could be there.
 
-For every priority lane of ego's give-way line (``StopLine.right_of_way_lanes``), the point
+For every lane with priority over ego's link at its give-way line (``Area.priority_lanes``), the point
 where that lane, followed upstream, leaves the range around ego is where an unseen vehicle
 could be; driving at the lanes' limits times ``edge_speed_factor``, it reaches the junction at
 a known time. Where its way through the junction comes closest to ego's route in the conflict
@@ -57,7 +57,7 @@ def edge_vehicles(
     """One possible vehicle per priority lane whose upstream runs out of perception; none
     when ``perception_range`` is unset or the line names no priority lanes."""
     radius = params.perception_range
-    priority = area.stop_line.right_of_way_lanes
+    priority = area.priority_lanes
     if radius is None or not priority:
         return []
     route_lanes = frozenset(frame.lane_ids)
@@ -66,7 +66,7 @@ def edge_vehicles(
     if k0 >= k1:
         return []
     out = []
-    for lane_id in priority:
+    for lane_id in sorted(priority):
         lane = lanes.get(lane_id)
         if lane is None or lane_id in route_lanes:
             continue

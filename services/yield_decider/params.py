@@ -211,8 +211,8 @@ class DeciderParams(YamlParams):
         description=(
             "[m] slow agents this close to a give-way line of their own lane keep their own"
             " prediction, unless a slow agent past its line stands in their corridor within"
-            " blocked_distance, or ego's line gives way to that lane (its right_of_way_lanes,"
-            " where the map states them) (0: off)"
+            " blocked_distance, or ego's line gives way to that lane on ego's link"
+            " (right_of_way_by_link, else right_of_way_lanes, where the map states them) (0: off)"
         ),
     )
     blocked_distance: float = Field(

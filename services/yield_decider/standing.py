@@ -18,7 +18,7 @@ from giveway.services.yield_decider.params import DeciderParams
 def waiting_at_own_line(
     obj: PredictedAgent,
     give_way_lanes: dict[str, StopLine],
-    over_ego: set[str] | None,
+    over_ego: frozenset[str] | None,
     params: DeciderParams,
 ) -> bool:
     """A slow agent near a give-way line of its own keeps waiting there, unless ego's line

@@ -60,7 +60,7 @@ def choose(
         common=common,
         colliders=colliders,
         min_ttc=min_ttc,
-        line=line,
+        priority=area.priority_lanes,
         objects=objects,
         state=state,
         params=params,
@@ -146,7 +146,7 @@ def _yield_or_clear(
     common: dict,
     colliders: list[AgentVerdict],
     min_ttc: float | None,
-    line: StopLine,
+    priority: frozenset[str] | None,
     objects: Sequence[PredictedAgent],
     state: DeciderState,
     params: DeciderParams,
@@ -160,7 +160,7 @@ def _yield_or_clear(
             f"yield to {_ids(yield_to)}: min TTC {min_ttc:.2f} s inside the safety box, within a time"
             f" window (crossing: {params.time_threshold} s after ego, {params.lead_time_threshold} s"
             f" before; following: {params.follow_time_threshold} s)"
-            + _right_of_way_note(line, colliders, objects, params)
+            + _right_of_way_note(priority, colliders, objects, params)
         )
         variant = Yield(**common, yield_to=yield_to, min_ttc=min_ttc, held=False, reason=reason)
         return variant, replace(
@@ -185,16 +185,15 @@ def _yield_or_clear(
 
 
 def _right_of_way_note(
-    line: StopLine,
+    priority: frozenset[str] | None,
     colliders: list[AgentVerdict],
     objects: Sequence[PredictedAgent],
     params: DeciderParams,
 ) -> str:
-    """The map's view of the colliders, where the stop line names its priority lanes: which
-    of them are on those lanes and which are not (informative only)."""
-    if not params.right_of_way_check or line.right_of_way_lanes is None:
+    """The map's view of the colliders, where it names the lanes with priority over ego's
+    link: which of them are on those lanes and which are not (informative only)."""
+    if not params.right_of_way_check or priority is None:
         return ""
-    priority = set(line.right_of_way_lanes)
     lanes_of = {
         o.object.track_id: {lane for m in o.modes for lane in m.lane_ids} | set(o.lane_ids)
         for o in objects

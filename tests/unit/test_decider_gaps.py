@@ -260,6 +260,32 @@ def test_a_car_at_its_own_line_is_taken_to_wait_only_if_ego_does_not_give_way_to
     assert yielded == {None: False, ("in_1",): False, ("in_1", "in_2"): True}
 
 
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_car_at_its_own_line_waits_for_the_link_ego_takes_not_for_its_lanes_other_links(impl):
+    """Ego's lane gives way to the oncoming minor road on its left turn only (a SUMO
+    crossroads: the left turn waits for the oncoming straight link, the straight link for the
+    main road alone). Going straight, ego goes before an oncoming car that stands at its own
+    line to turn left across ego's way: where the map lists the priority lanes per link, that
+    car keeps its standing prediction; with one list for every link of ego's lane it is
+    taken to go first, re-predicted pulling away, and ego yields to it. Turning left, ego
+    yields to an oncoming car going straight either way."""
+    union = ["in_1", "in_2", "in_3"]
+    by_link = {"j_0_s": ["in_1", "in_3"], "j_0_l": union}
+    yielded = {}
+    for route, turn in ((("in_0", "j_0_s", "out_2"), "l"), (("in_0", "j_0_l", "out_3"), "s")):
+        for per_link in (False, True):
+            sc = scenes.left_turn()
+            sc.ego_route = list(route)
+            sc.agents = [scenes.at_line(sc, 30, 2, turn=turn)]
+            sc.stop_lines = [
+                scenes.stop_line("sl_0", sc.lanes["in_0"], right_of_way=union, by_link=by_link if per_link else None),
+                scenes.stop_line("sl_2", sc.lanes["in_2"]),
+            ]
+            d, _ = impl.decide(sc.inputs(), DeciderState(), P, scenes.STAMP)
+            yielded[route[1], per_link] = 30 in getattr(d.decision, "yield_to", [])
+    assert yielded == {("j_0_s", False): True, ("j_0_s", True): False, ("j_0_l", False): True, ("j_0_l", True): True}
+
+
 def test_the_kept_speed_envelope_gives_the_same_times_as_one_computed_each_cycle():
     memo, frame, s_ego, lanes = _merge_with_a_slow_turn()
     for ds, speed, s_end in [(0.0, 12.0, 60.0), (5.0, 9.0, 55.0), (11.0, 0.0, 49.0), (11.0, 3.0, 80.0)]:

@@ -188,6 +188,49 @@ def test_a_line_names_the_lanes_its_junction_lets_go_first(name: str, nets, mode
         assert set(line.right_of_way_lanes or ()) == expected.get(line.lane, set()), line.id
 
 
+def _priority_by_link_from_xml(net_path: Path) -> dict[str, dict[str, set[str]]]:
+    """The same as ``_priority_from_xml`` per link of a lane, keyed by the link's via lane."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(net_path).getroot()
+    conns: dict[str, list] = {}
+    for c in root.iter("connection"):
+        if not c.get("from", "").startswith(":"):
+            conns.setdefault(f"{c.get('from')}_{c.get('fromLane')}", []).append(c)
+    out: dict[str, dict[str, set[str]]] = {}
+    for junction in root.iter("junction"):
+        if junction.get("type") in ("internal", "dead_end"):
+            continue
+        incoming = (junction.get("incLanes") or "").split()
+        links = [(lane, c) for lane in incoming for c in conns.get(lane, [])]
+        for request in junction.iter("request"):
+            i, response = int(request.get("index")), request.get("response")
+            lane, conn = links[i]
+            if conn.get("state") in MINOR_STATES:
+                waits = {links[j][0] for j, bit in enumerate(reversed(response)) if bit == "1"}
+                out.setdefault(lane, {}).setdefault(conn.get("via"), set()).update(waits)
+    return out
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_a_line_names_the_lanes_going_first_per_link(name: str, nets, models) -> None:
+    expected = _priority_by_link_from_xml(nets[name])
+    for line in models[name].stop_lines:
+        got = {link: set(lanes) for link, lanes in line.right_of_way_by_link or ()}
+        assert got == expected.get(line.lane, {}), line.id
+        assert set().union(*got.values()) == set(line.right_of_way_lanes or ()), line.id
+
+
+def test_a_minor_roads_straight_link_does_not_wait_for_the_oncoming_minor_road(models, nets) -> None:
+    net = sumolib.net.readNet(str(nets["crossroads"]), withInternal=True)
+    line = next(s for s in models["crossroads"].stop_lines if s.lane == "SC_0")
+    via = {c.getDirection(): c.getViaLaneID() for c in net.getLane("SC_0").getOutgoing()}
+    by_link = dict(line.right_of_way_by_link)
+    assert "NC_0" in line.right_of_way_lanes
+    assert "NC_0" in by_link[via["l"]] and "NC_0" not in by_link[via["s"]]
+    assert {"WC_0", "EC_0"} <= set(by_link[via["s"]])
+
+
 def test_roundabout_entries_give_way_to_the_ring_only(models) -> None:
     for line in models["roundabout"].stop_lines:
         assert line.right_of_way_lanes and all(lane.startswith("ring") for lane in line.right_of_way_lanes), line.id
