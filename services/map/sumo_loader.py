@@ -40,9 +40,8 @@ class _Links:
     link_kinds: dict[str, set[str]] = field(default_factory=dict)
     # A main-road lane may give way on one link only (its left turn): the line names those links.
     minor_links: dict[str, list[str]] = field(default_factory=dict)
-    # The incoming lanes whose links the junction lets go before those minor links.
-    priority_lanes: dict[str, set[str]] = field(default_factory=dict)
-    # The same per link of a lane that gives way, keyed by the link's successor (via) lane.
+    # Per minor link (keyed by its successor, the via lane), the incoming lanes whose links the
+    # junction lets go before it.
     link_priority: dict[str, dict[str, set[str]]] = field(default_factory=dict)
 
 
@@ -109,9 +108,8 @@ def _read_links(net, warnings: list[str]) -> _Links:
                 elif conn.getState() in MINOR_STATES:
                     kinds.add(MINOR_STATES[conn.getState()])
                     minor.append(target)
-                    prohibitors = _prohibitor_lanes(conn)
-                    links.priority_lanes.setdefault(lane_id, set()).update(prohibitors)
-                    links.link_priority.setdefault(lane_id, {}).setdefault(target, set()).update(prohibitors)
+                    by_link = links.link_priority.setdefault(lane_id, {})
+                    by_link.setdefault(target, set()).update(_prohibitor_lanes(conn))
             links.successors[lane_id] = succ
             if kinds and edge.getFunction() != "internal":
                 links.link_kinds[lane_id] = kinds
@@ -169,7 +167,7 @@ def _stop_lines(links: _Links) -> list[StopLineData]:
         kind = next(k for k in KIND_ORDER if k in kinds)
         pose, _ = pose_on_lane(shapes[lane_id], None)
         yield_links = tuple(s for s in links.minor_links[lane_id] if s in shapes)
-        priority = links.priority_lanes.get(lane_id)
+        priority = set().union(*links.link_priority.get(lane_id, {}).values())
         stops.append(
             StopLineData(
                 id=f"stop:{lane_id}",
@@ -180,7 +178,7 @@ def _stop_lines(links: _Links) -> list[StopLineData]:
                 yield_links=None if set(yield_links) == set(links.successors[lane_id]) else yield_links,
                 # a traffic light's line has no fixed priority; a line whose junction names no
                 # prohibitor is left unknown rather than "gives way to nobody"
-                right_of_way_lanes=tuple(sorted(links.priority_lanes[lane_id] & shapes.keys()))
+                right_of_way_lanes=tuple(sorted(priority & shapes.keys()))
                 if kind != "traffic_light" and priority
                 else None,
                 right_of_way_by_link=_by_link(links, lane_id) if kind != "traffic_light" and priority else None,

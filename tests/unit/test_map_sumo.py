@@ -153,43 +153,12 @@ def test_a_line_names_exactly_the_links_that_give_way(name: str, nets, models) -
             assert set(line.yield_links) == minor, line.id
 
 
-def _priority_from_xml(net_path: Path) -> dict[str, set[str]]:
-    """Per incoming lane, the incoming lanes of the links its minor links wait for, read
-    from the network file itself: a junction's links are numbered through its ``incLanes``
-    in order, each lane's connections in file order, and bit j from the right of
-    ``<request index=i response>`` says that link i waits for link j."""
-    import xml.etree.ElementTree as ET
-
-    root = ET.parse(net_path).getroot()
-    conns: dict[str, list] = {}
-    for c in root.iter("connection"):
-        if not c.get("from", "").startswith(":"):
-            conns.setdefault(f"{c.get('from')}_{c.get('fromLane')}", []).append(c)
-    out: dict[str, set[str]] = {}
-    for junction in root.iter("junction"):
-        if junction.get("type") in ("internal", "dead_end"):
-            continue
-        incoming = (junction.get("incLanes") or "").split()
-        links = [(lane, c.get("state")) for lane in incoming for c in conns.get(lane, [])]
-        for request in junction.iter("request"):
-            i, response = int(request.get("index")), request.get("response")
-            lane, state = links[i]
-            if state in MINOR_STATES:
-                waits = {links[j][0] for j, bit in enumerate(reversed(response)) if bit == "1"}
-                out.setdefault(lane, set()).update(waits)
-    return out
-
-
-@pytest.mark.parametrize("name", NETWORKS)
-def test_a_line_names_the_lanes_its_junction_lets_go_first(name: str, nets, models) -> None:
-    expected = _priority_from_xml(nets[name])
-    assert any(expected.values())
-    for line in models[name].stop_lines:
-        assert set(line.right_of_way_lanes or ()) == expected.get(line.lane, set()), line.id
-
-
 def _priority_by_link_from_xml(net_path: Path) -> dict[str, dict[str, set[str]]]:
-    """The same as ``_priority_from_xml`` per link of a lane, keyed by the link's via lane."""
+    """Per incoming lane and per minor link of it (keyed by the link's via lane), the incoming
+    lanes of the links it waits for, read from the network file itself: a junction's links
+    are numbered through its ``incLanes`` in order, each lane's connections in file order,
+    and bit j from the right of ``<request index=i response>`` says that link i waits for
+    link j."""
     import xml.etree.ElementTree as ET
 
     root = ET.parse(net_path).getroot()
@@ -210,6 +179,19 @@ def _priority_by_link_from_xml(net_path: Path) -> dict[str, dict[str, set[str]]]
                 waits = {links[j][0] for j, bit in enumerate(reversed(response)) if bit == "1"}
                 out.setdefault(lane, {}).setdefault(conn.get("via"), set()).update(waits)
     return out
+
+
+def _priority_from_xml(net_path: Path) -> dict[str, set[str]]:
+    """The same per incoming lane: what any of its minor links waits for."""
+    return {lane: set().union(*by_link.values()) for lane, by_link in _priority_by_link_from_xml(net_path).items()}
+
+
+@pytest.mark.parametrize("name", NETWORKS)
+def test_a_line_names_the_lanes_its_junction_lets_go_first(name: str, nets, models) -> None:
+    expected = _priority_from_xml(nets[name])
+    assert any(expected.values())
+    for line in models[name].stop_lines:
+        assert set(line.right_of_way_lanes or ()) == expected.get(line.lane, set()), line.id
 
 
 @pytest.mark.parametrize("name", NETWORKS)
