@@ -40,7 +40,7 @@ _REGISTERED = (
     Stream("prediction/objects", v1.PredictedObjects, 1, 1, False, "prediction", "per ObjectList, optional", 64 * _MiB),
     Stream("prediction/objects", v2.PredictedObjects, 2, 2, False, "prediction", "per ObjectList, optional", 64 * _MiB),
     Stream("prediction/objects", v3.PredictedObjects, 3, 0, False, "prediction", "per ObjectList", 64 * _MiB),
-    Stream("decision/yield", v1.YieldDecision, 1, 1, False, "yield_decider", "per PredictedObjects", 8 * _MiB),
+    Stream("decision/yield", v1.YieldDecision, 1, 2, False, "yield_decider", "per PredictedObjects", 8 * _MiB),
     Stream("behavior/state", v1.BehaviorState, 1, 0, False, "fsm", "10 Hz", 64 * 1024),
     Stream("diagnostics", v1.Diagnostics, 1, 0, False, "every service", "1 Hz", 4 * _MiB),
 )

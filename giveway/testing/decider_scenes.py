@@ -332,6 +332,40 @@ def roundabout(
     return sc
 
 
+def roundabout_later_entry(
+    agent_x: float = 50.0, agent_speed: float = 8.0, *, ego_y: float = -35.0, priority: Sequence[str] = ("ring_b1",)
+) -> Scene:
+    """The roundabout with a second entry from the east, joining the ring at 10° after ego's
+    entry: ego enters from the south, drives round past the east entry and leaves to the
+    north. A car on the east entry (``agent_x`` [m], towards the ring) must give way there
+    to the ring lanes ``priority`` (the map's list for its link)."""
+    r = 15.0
+    a_in, a_e, a_out = math.radians(-70.0), math.radians(10.0), math.radians(70.0)
+    entry_x = r * math.cos(a_in)
+    join = (r * math.cos(a_e), r * math.sin(a_e))
+    lanes = {
+        "entry_s": lane("entry_s", straight((entry_x, -60.0), (entry_x, r * math.sin(a_in))), successors=["ring_b1"]),
+        "ring_a": lane("ring_a", arc((0, 0), r, math.radians(-180.0), a_in), speed_limit=8.33, successors=["ring_b1"]),
+        "ring_b1": lane("ring_b1", arc((0, 0), r, a_in, a_e), speed_limit=8.33, successors=["ring_b2"]),
+        "ring_b2": lane("ring_b2", arc((0, 0), r, a_e, a_out), speed_limit=8.33, successors=["ring_c", "exit_n"]),
+        "ring_c": lane("ring_c", arc((0, 0), r, a_out, math.radians(180.0)), speed_limit=8.33, successors=["ring_a"]),
+        "exit_n": lane("exit_n", straight((r * math.cos(a_out), r * math.sin(a_out)), (r * math.cos(a_out), 150.0))),
+        "entry_e": lane("entry_e", straight((90.0, 0.0), (r + 4.0, 0.0)), successors=["j_e"]),
+        "j_e": lane("j_e", straight((r + 4.0, 0.0), join), junction=True, successors=["ring_b2"]),
+    }
+    sc = Scene(
+        lanes,
+        [
+            stop_line("sl_entry_s", lanes["entry_s"], right_of_way=["ring_a", "ring_c"]),
+            stop_line("sl_entry_e", lanes["entry_e"], right_of_way=list(priority), by_link={"j_e": list(priority)}),
+        ],
+        ["entry_s", "ring_b1", "ring_b2", "exit_n"],
+        ego_at([lanes["entry_s"]], (entry_x, ego_y), 6.0),
+    )
+    sc.agents = [agent_on(20, sc.path("entry_e", "j_e", "ring_b2", "exit_n"), (agent_x, 0.0), agent_speed)]
+    return sc
+
+
 def t_junction() -> Scene:
     """Figure 1d: ego leaves the stem of a T to the left; main-road traffic from the right
     joins ego's target lane (close: yield) and from the left crosses its path (far: no conflict)."""

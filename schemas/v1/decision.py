@@ -5,7 +5,8 @@ numbers of the collision check (paper eq. 4-5), so a person can see why ego stop
 agents a filter removed (paper 4.2.1 route followers, 4.2.2 behavioural intersects) are
 counted by filter in ``omitted`` (since v1.1), or listed in ``agents`` with that filter as
 their verdict where the producer is asked to list them (the decider's
-``list_filtered_agents``); a v1.0 producer listed every agent.
+``list_filtered_agents``); a v1.0 producer listed every agent. Agents taken to give way to
+ego at a line of their own are named in ``giving_way`` (since v1.2).
 """
 
 from typing import Annotated, Literal
@@ -14,6 +15,7 @@ from pydantic import Field
 
 from giveway.schemas.v1.common import (
     MAX_AGENTS,
+    MAX_MODES,
     Finite,
     Identifier,
     Message,
@@ -51,11 +53,28 @@ class AgentVerdict(Message):
 FilteredVerdict = Literal["route_follower", "enters_before_stop_line", "no_intersection"]
 
 
+class GivingWay(Message):
+    """An agent taken to give way to ego at a line of its own (since v1.2): the map gives a
+    lane of ego's route priority over the link its modes ``modes`` take there, and it can
+    still stop at that line; those modes stand at the line in the collision check."""
+
+    track_id: Annotated[int, Field(ge=0)]
+    stop_line: Identifier
+    modes: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1, max_length=MAX_MODES)]
+    deceleration: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = Field(
+        description="[m/s²] what stopping with its front at the line takes"
+    )
+
+
 class _WithAgents(Message):
     agents: Annotated[list[AgentVerdict], Field(max_length=MAX_AGENTS)] = []
     omitted: dict[FilteredVerdict, Annotated[int, Field(ge=1, le=MAX_AGENTS)]] = Field(
         default_factory=dict,
         description="[agents] removed by a filter and not listed in agents, counted by verdict (since v1.1)",
+    )
+    giving_way: Annotated[list[GivingWay], Field(max_length=MAX_AGENTS)] = Field(
+        default_factory=list,
+        description="agents whose modes through a line of their own stand there: they give way to ego (since v1.2)",
     )
 
 

@@ -1,14 +1,16 @@
 """The paths the collision check runs on: every mode of every agent that is not a route
 follower, as timed (n, 5) points in the map frame — the received trajectory bounded to
-what can matter, or, for a slow agent that does not stand for a reason, its re-prediction."""
+what can matter, or, for a slow agent that does not stand for a reason, its re-prediction;
+a mode through a line of its own where the agent gives way to ego stands at that line."""
 
 from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
-from giveway.schemas.v1 import EgoState, StopLines
+from giveway.schemas.v1 import EgoState, StopLine, StopLines
 from giveway.schemas.v3 import PredictedAgent
+from giveway.services.yield_decider import gives_way
 from giveway.services.yield_decider.area import Area
 from giveway.services.yield_decider.arrival import AgentTurn
 from giveway.services.yield_decider.map_index import MapIndex
@@ -34,6 +36,9 @@ class Path(NamedTuple):
     length: float  # [m] agent length
     width: float  # [m] agent width
     speed: float  # [m/s] the mode's speed where it starts
+    # (stop line id, deceleration [m/s²] stopping there takes) where the mode stands at a
+    # line of its own, giving way to ego; None otherwise
+    held: tuple[str, float] | None = None
 
 
 def point_list(points: Sequence[Point] | np.ndarray) -> Sequence[Point]:
@@ -53,11 +58,14 @@ def agent_paths(
     stop_lines: StopLines,
     params: DeciderParams,
     turns: Sequence[AgentTurn | None] | None = None,
+    ego_lanes: frozenset[str] = frozenset(),
 ) -> list[Path]:
     """Every mode of every agent not in ``skip`` (map frame); slow agents re-predicted along
     the mode's lanes. A mode's points are an (n, 5) array: its trajectory as received (a
-    leading slice of it where ``bounded`` cuts it), or the re-predicted one. ``turns``: each
-    agent's turn at an all-way stop (giveway.services.yield_decider.arrival)."""
+    leading slice of it where ``bounded`` cuts it), or the re-predicted one; held at a line
+    where the agent gives way to a lane of ``ego_lanes`` (ego's route from its own lane on)
+    and can still stop (``gives_way``, with ``own_line_give_way``). ``turns``: each agent's
+    turn at an all-way stop (giveway.services.yield_decider.arrival)."""
     slow = _to_repredict(
         area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params,
         turns=turns,
@@ -68,6 +76,7 @@ def agent_paths(
     ]
     keep = iter(bounded(received, ego, params))
     before = area.lanes_before
+    lines = gives_way.lines_by_lane(stop_lines.stop_lines, params) if params.own_line_give_way and ego_lanes else {}
     out = []
     for i, obj in enumerate(objects):
         if skip[i]:
@@ -76,15 +85,39 @@ def agent_paths(
         for j, mode in enumerate(obj.modes):
             lanes = mode.lane_ids
             if slow[i]:
-                points = again[i, tuple(lanes)]
+                points = again[i, tuple(lanes), mode.kind == "stop"]
             else:
                 k = next(keep)
                 points = mode.trajectory if k == len(mode.trajectory) else mode.trajectory[:k]
                 if k == 0:
                     continue  # nothing of this mode lies within reach: it meets nothing
+            held = None
+            if lines:
+                points, held = _held(points, lanes, obj, lines=lines, ego_lanes=ego_lanes, area=area, params=params)
             joins = not lanes or not before.isdisjoint(lanes)
-            out.append(Path(i, j, points, joins, length, width, float(points[0][4])))
+            out.append(Path(i, j, points, joins, length, width, float(points[0][4]), held))
     return out
+
+
+def _held(
+    points: Sequence[Point] | np.ndarray,
+    lanes: Sequence[str],
+    obj: PredictedAgent,
+    *,
+    lines: dict[str, StopLine],
+    ego_lanes: frozenset[str],
+    area: Area,
+    params: DeciderParams,
+) -> tuple[Sequence[Point] | np.ndarray, tuple[str, float] | None]:
+    """A mode's points, standing at the line of its own where it gives way to ego, and that
+    line with the deceleration stopping there takes (None where it does not)."""
+    line = gives_way.line_giving_way(lanes, lines=lines, ego_lanes=ego_lanes, over_ego=area.priority_lanes)
+    if line is None:
+        return points, None
+    need = gives_way.stopping_deceleration(line, obj.object, params)
+    if not need <= params.stop_expected_deceleration:
+        return points, None
+    return gives_way.held_at_line(np.asarray(points, dtype=float), line, obj.object.length, params), (line.id, need)
 
 
 def _to_repredict(

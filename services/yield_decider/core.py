@@ -11,11 +11,15 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
+import numpy as np
+
 from giveway.schemas.v1 import (
     AgentVerdict,
     Clear,
+    Committed,
     EgoState,
     FailSafe,
+    GivingWay,
     Lane,
     Leader,
     NoYieldArea,
@@ -114,7 +118,7 @@ def decide_with(
         skip = [s or (waits and t is not None and t.turn == "approaching") for s, t in zip(skip, turns, strict=True)]
     paths = agent_paths(
         area=area, ego=ego, objects=objects, skip=skip, index=index, stop_lines=stop_lines, params=params,
-        turns=turns,
+        turns=turns, ego_lanes=_lanes_ahead(frame, s_ego - ego.dimensions.length),
     )
     results = paths_fn(frame, view, area, paths, params)
     agents, omitted = _verdicts(objects=objects, f1=f1, paths=paths, results=results, params=params)
@@ -123,6 +127,8 @@ def decide_with(
     variant, state = choose(
         area=area, agents=agents, omitted=omitted, objects=objects, ego=ego, state=state, params=params, now=now
     )
+    if isinstance(variant, Clear | Yield | Committed):
+        variant = variant.model_copy(update={"giving_way": _giving_way(objects, paths)})
     if turns is not None and isinstance(variant, Yield) and not variant.held:
         variant = variant.model_copy(update={"reason": (variant.reason + arrival.note(turns, variant.yield_to))[:500]})
     if isinstance(variant, Clear):
@@ -130,6 +136,24 @@ def decide_with(
             variant, area=area, view=view, ego=ego, lanes=lanes, frame=frame, state=state, params=params, now=now
         )
     return _wrap(preds, variant, leader), state
+
+
+def _giving_way(objects: Sequence[PredictedAgent], paths: list[Path]) -> list[GivingWay]:
+    """The agents with modes standing at a line of their own, in the agents' order."""
+    held: dict[int, tuple[str, float, list[int]]] = {}
+    for p in paths:
+        if p.held is not None:
+            held.setdefault(p.agent, (*p.held, []))[2].append(p.mode)
+    return [
+        GivingWay(track_id=objects[i].object.track_id, stop_line=line, modes=modes, deceleration=need)
+        for i, (line, need, modes) in sorted(held.items())
+    ]
+
+
+def _lanes_ahead(frame: RouteFrame, s_from: float) -> frozenset[str]:
+    """The route's lanes from arc length ``s_from`` [m] on."""
+    j = int(np.searchsorted(frame.s, s_from, side="right")) - 1
+    return frozenset(frame.lane_ids[max(j, 0):])
 
 
 def _edge_of_perception(

@@ -336,7 +336,16 @@ class DeciderParams(YamlParams):
         description=(
             "[m/s²] a vehicle coming to its all_way_stop line that can stop there braking at most"
             " this is expected to stop (not checked once ego has stopped first); a faster one is"
-            " a violator, yielded to"
+            " a violator, yielded to. Likewise one coming to a yield or stop line where it gives"
+            " way to ego (own_line_give_way)"
+        ),
+    )
+    own_line_give_way: bool = Field(
+        description=(
+            "[-] a mode through a yield or stop line of the agent's own where the map gives a lane of"
+            " ego's route priority over the link it takes stands at that line while the agent can"
+            " stop there braking at most stop_expected_deceleration (a car coming to a later"
+            " entry of the roundabout ego drives round); false: every mode as predicted"
         ),
     )
     emergency_deceleration: float = vehicle_field(

@@ -223,7 +223,7 @@ def _window(
     c1 = max(c1, c0 + 1)
     half_l = ego.length / 2.0 + params.longitudinal_safety
     half_w = ego.width / 2.0 + params.lateral_safety
-    _, _, _, joins, length, width, speed = zip(*paths, strict=True)
+    _, _, _, joins, length, width, speed, _ = zip(*paths, strict=True)
     joins, length, width, speed = np.array(joins), np.array(length), np.array(width), np.array(speed)
     reach_all = np.hypot(half_l, half_w) + 0.5 * np.hypot(length, width)
     return _Window(

@@ -48,6 +48,7 @@ arrival_speed: 1.0                 # [m/s]
 arrival_tie: 1.0                   # [s]
 turn_wait_limit: 8.0               # [s]
 stop_expected_deceleration: 3.0    # [m/s²]
+own_line_give_way: true
 perception_range: null             # [m] null: the edge of perception is not checked
 edge_speed_factor: 1.1             # [-]
 right_of_way_check: true
