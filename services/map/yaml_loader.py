@@ -43,6 +43,12 @@ class YamlStopLine(_Strict):
     source: str | None = None
     at: float | None = Field(default=None, ge=0.0, description="[m] along the lane; default its end")
     right_of_way_lanes: list[str] | None = None
+    yield_links: list[str] | None = Field(
+        default=None, description="successors of the lane whose link gives way here; default every link"
+    )
+    right_of_way_by_link: dict[str, list[str]] | None = Field(
+        default=None, description="per successor of the lane, the lanes with priority over that link"
+    )
 
 
 class YamlMap(_Strict):
@@ -107,6 +113,7 @@ def build_yaml_map(doc: YamlMap, params: MapParams) -> MapModel:
             point = point_at(wp, line.at)[0, :2]
         pose, _ = pose_on_lane(wp, point)
         sid = line.id or f"stop:{line.lane}"
+        links, by_link = _links(line, sid, lanes[line.lane], known, warnings)
         stops.append(
             StopLineData(
                 id=sid,
@@ -115,8 +122,34 @@ def build_yaml_map(doc: YamlMap, params: MapParams) -> MapModel:
                 kind=line.kind,
                 source=line.source or sid,
                 right_of_way_lanes=None if line.right_of_way_lanes is None else tuple(line.right_of_way_lanes),
+                yield_links=links,
+                right_of_way_by_link=by_link,
             )
         )
     if len({s.id for s in stops}) != len(stops):
         raise MapLoadError("stop line ids repeat (give each an id)")
     return MapModel(map_id=doc.map_id[:128], lanes=lanes, stop_lines=stops, warnings=warnings, source_format="yaml")
+
+
+def _links(
+    line: YamlStopLine, sid: str, lane: LaneData, known: set[str], warnings: list[str]
+) -> tuple[tuple[str, ...] | None, tuple[tuple[str, tuple[str, ...]], ...] | None]:
+    """A line's ``yield_links`` and ``right_of_way_by_link`` as the model keeps them. A link
+    names a successor of the line's lane (anything else is an error: the line would bind, or
+    give priority over, a link that does not leave it); a priority lane the map lacks is
+    dropped with a warning."""
+    named_links = {"yield_links": line.yield_links or [], "right_of_way_by_link": line.right_of_way_by_link or {}}
+    for name, named in named_links.items():
+        stray = sorted(set(named) - set(lane.successors))
+        if stray:
+            raise MapLoadError(f"stop line {sid}: {name} names {stray}, not successors of lane {lane.id}")
+    links = None if line.yield_links is None else tuple(line.yield_links)
+    if line.right_of_way_by_link is None:
+        return links, None
+    by_link = []
+    for link, priority in sorted(line.right_of_way_by_link.items()):
+        for ref in priority:
+            if ref not in known:
+                warnings.append(f"stop line {sid} refers to unknown lane {ref}; reference dropped")
+        by_link.append((link, tuple(ref for ref in priority if ref in known)))
+    return links, tuple(by_link)

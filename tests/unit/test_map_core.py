@@ -192,3 +192,30 @@ def test_unknown_format_and_missing_file() -> None:
         load_map(DATA / "tee.txt")
     with pytest.raises(MapLoadError, match="does not exist"):
         load_map(DATA / "absent.yaml")
+
+
+def _tee_with(tmp_path: Path, extra: str) -> Path:
+    path = tmp_path / "tee_links.yaml"
+    path.write_text(
+        TEE.read_text().replace("    right_of_way_lanes: [main_w, main_e, main_far]\n",
+                                "    right_of_way_lanes: [main_w, main_e, main_far]\n" + extra)
+    )
+    return path
+
+
+def test_a_yaml_stop_line_names_the_links_it_binds_and_their_priority_lanes(tmp_path: Path) -> None:
+    model = load_map(_tee_with(tmp_path, "    yield_links: [turn_out]\n"
+                                         "    right_of_way_by_link: {turn_out: [main_w, ghost]}\n"))
+    line = next(s for s in model.stop_lines if s.lane == "side")
+    assert line.yield_links == ("turn_out",) and line.right_of_way_by_link == (("turn_out", ("main_w",)),)
+    assert model.warnings == ["stop line stop:side refers to unknown lane ghost; reference dropped"]
+    _, stops = model.to_messages()
+    sent = next(s for s in stops.stop_lines if s.lane == "side")
+    assert sent.yield_links == ["turn_out"] and sent.right_of_way_by_link == {"turn_out": ["main_w"]}
+    assert stops.content_hash != load_map(TEE).to_messages()[1].content_hash
+
+
+@pytest.mark.parametrize("extra", ["    yield_links: [main_e]\n", "    right_of_way_by_link: {side_out: [main_w]}\n"])
+def test_a_yaml_stop_line_link_must_leave_its_lane(tmp_path: Path, extra: str) -> None:
+    with pytest.raises(MapLoadError, match="not successors of lane side"):
+        load_map(_tee_with(tmp_path, extra))
