@@ -117,7 +117,7 @@ def _held(
     need = gives_way.stopping_deceleration(line, obj.object, params)
     if not need <= params.stop_expected_deceleration:
         return points, None
-    return gives_way.held_at_line(np.asarray(points, dtype=float), line, obj.object.length, params), (line.id, need)
+    return gives_way.held_at_line(points, line, obj.object.length, params), (line.id, need)
 
 
 def _to_repredict(

@@ -181,6 +181,7 @@ def _edge_of_perception(
         distance_to_stop_line=variant.distance_to_stop_line,
         agents=variant.agents,
         omitted=variant.omitted,
+        giving_way=variant.giving_way,
         yield_to=[],
         min_ttc=None,
         held=False,

@@ -14,6 +14,7 @@ import numpy as np
 
 from giveway.schemas.v1 import StopLine, TrackedObject
 from giveway.services.yield_decider.area import priority_over
+from giveway.services.yield_decider.arrival import front_past
 from giveway.services.yield_decider.params import DeciderParams
 
 # all-way stops have their own order (arrival.py); the rule is for yield and stop lines
@@ -53,9 +54,9 @@ def line_giving_way(
 
 def stopping_deceleration(line: StopLine, obj: TrackedObject, params: DeciderParams) -> float:
     """[m/s²] what stopping with its front at ``line`` takes the agent: 0 standing with its
-    front at most ``standing_past_line`` past it, inf moving with its front past it."""
-    c, s = math.cos(line.pose.yaw), math.sin(line.pose.yaw)
-    past = (obj.x - line.pose.x) * c + (obj.y - line.pose.y) * s + obj.length / 2.0
+    front at most ``standing_past_line`` past it, inf moving with its front past it. The
+    agent can stop there when this is at most ``stop_expected_deceleration``."""
+    past = front_past(line, obj.x, obj.y, obj.length)
     speed = abs(obj.v)
     if speed < params.arrival_speed:
         return 0.0 if past <= params.standing_past_line else math.inf
@@ -64,13 +65,9 @@ def stopping_deceleration(line: StopLine, obj: TrackedObject, params: DeciderPar
     return speed * speed / (2.0 * max(-past, 1e-3))
 
 
-def can_stop_at(line: StopLine, obj: TrackedObject, params: DeciderParams) -> bool:
-    """Whether the agent can still stop with its front at ``line``, braking at most
-    ``stop_expected_deceleration``."""
-    return stopping_deceleration(line, obj, params) <= params.stop_expected_deceleration
-
-
-def held_at_line(points: np.ndarray, line: StopLine, length: float, params: DeciderParams) -> np.ndarray:
+def held_at_line(
+    points: Sequence[Sequence[float]] | np.ndarray, line: StopLine, length: float, params: DeciderParams
+) -> np.ndarray:
     """The (n, 5) points with the agent standing at ``line`` from the first point whose
     front would be past it (within ``lane_assignment_threshold`` of the line's pose across
     its lane) on: each later point keeps its time and takes the last position before the

@@ -55,12 +55,16 @@ def _car(x: float, v: float) -> TrackedObject:
 
 def test_can_stop_at_its_line_braking_at_most_the_expected_deceleration():
     line = _line()
+
+    def can_stop(car: TrackedObject) -> bool:
+        return gives_way.stopping_deceleration(line, car, P) <= P.stop_expected_deceleration
+
     # front 2 m behind the centre: at 10 m/s the front needs 100 / (2·3) = 16.7 m
-    assert gives_way.can_stop_at(line, _car(-19.0, 10.0), P)
-    assert not gives_way.can_stop_at(line, _car(-18.0, 10.0), P)
-    assert not gives_way.can_stop_at(line, _car(-1.0, 3.0), P)  # front past the line, moving
-    assert gives_way.can_stop_at(line, _car(-0.5, 0.0), P)  # standing 1.5 m past: at its line
-    assert not gives_way.can_stop_at(line, _car(1.0, 0.0), P)  # standing 3 m past: through it
+    assert can_stop(_car(-19.0, 10.0))
+    assert not can_stop(_car(-18.0, 10.0))
+    assert not can_stop(_car(-1.0, 3.0))  # front past the line, moving
+    assert can_stop(_car(-0.5, 0.0))  # standing 1.5 m past: at its line
+    assert not can_stop(_car(1.0, 0.0))  # standing 3 m past: through it
     assert gives_way.stopping_deceleration(line, _car(-22.0, 10.0), P) == pytest.approx(2.5)
     assert gives_way.stopping_deceleration(line, _car(-0.5, 0.0), P) == 0.0
 
