@@ -128,15 +128,22 @@ class Monitor:
     priority: set[str] = field(default_factory=set)  # vehicles seen on a foe approach of an area
     _stopped: bool = False
 
-    def _close_behind_ego(self, other: Other) -> bool:
+    def _close_behind_ego(self, other: Other, ego_speed: float) -> bool:
         """Priority traffic following ego closely enough that ego is why it brakes: ego
-        merged in front of it. A car far behind ego (seen: 49 m at 6.8 m/s, yielding at its
-        own entry of a roundabout) brakes for something else; a car that never had priority
-        over ego (seen: one entering a roundabout behind circulating ego, from a later
-        entry where it gives way to ego) brakes for its own merge."""
+        merged in front of it, within the headway or closing in faster than it could shed
+        at ``disturb_decel`` before reaching it (seen: a car at 36 m/s 72 m behind ego
+        merging at 27 m/s). A car far behind ego (seen: 49 m at 6.8 m/s, yielding at its
+        own entry of a roundabout) or no faster than ego beyond the headway (seen: 25-36 m
+        behind ego at 5-7 m/s, braking as it joins the ring from the entry before ego's)
+        brakes for something else; a car that never had priority over ego (seen: one
+        entering a roundabout behind circulating ego, from a later entry where it gives
+        way to ego) brakes for its own merge."""
         if other.leader != self.ego or other.leader_gap is None or other.id not in self.priority:
             return False
-        return other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
+        p = self.params
+        closing = max(other.speed - ego_speed, 0.0)
+        reach = max(other.speed, 1.0) * p.disturb_headway + closing * closing / (2.0 * p.disturb_decel)
+        return other.leader_gap < reach
 
     def _following_its_leader(self, other: Other, by_id: dict[str, "Other"]) -> bool:
         """Braking behind a leader other than ego that is itself slowing down, within the
@@ -151,6 +158,14 @@ class Monitor:
             and leader.accel < 0.0
             and other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
         )
+
+    def _disturbed_by_ego(self, area: Area, other: Other, ego_speed: float) -> bool:
+        """A vehicle with ego ahead on its own lanes has met ego already (ego merged in
+        front of it): only following ego can make it brake. Any other is disturbed braking
+        near the junction on a priority approach."""
+        if other.leader == self.ego and other.leader_gap is not None:
+            return self._close_behind_ego(other, ego_speed)
+        return self._priority_near(area, other, self.params.disturb_range)
 
     def _priority_near(self, area: Area, other: Other, horizon_m: float) -> bool:
         if other.lane in area.foe_internal:
@@ -191,7 +206,7 @@ class Monitor:
                         or self._following_its_leader(o, by_id)
                     ):
                         continue
-                    if self._priority_near(area, o, p.disturb_range) or self._close_behind_ego(o):
+                    if self._disturbed_by_ego(area, o, ego_speed):
                         self.disturbed[o.id] = (t, o.accel, _situation(o))
         stopped = ego_speed < p.stopped_speed
         if stopped and not self._stopped and not ego_has_close_leader:

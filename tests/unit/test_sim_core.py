@@ -185,6 +185,34 @@ def test_priority_traffic_behind_ego_is_disturbed_only_within_the_headway():
     assert "leader ego at 10.0 m" in m.disturbed["near"][2]
 
 
+def test_a_priority_car_with_ego_ahead_is_judged_as_ego_follower_even_near_the_junction():
+    area = referee.Area("J", 100.0, 110.0, frozenset({"ring"}), frozenset({":J_1_0"}), "minor")
+    m = referee.Monitor(RefereeParams(), [area], "ego")
+    cars = ("slow", "fast", "close")
+    m.update(1.0, 90.0, 6.0, False, [_other(v, "ring", "ring_0", 20.0, 100.0, 6.0, 0.0) for v in cars])
+    assert m.priority == set(cars)
+    # ego (7 m/s) merged ahead of all three, which brake hard 40 m from the junction on the watched
+    # ring edge: 30 m at 5 m/s is 6 s and not closing (it brakes joining the ring); 30 m at
+    # 14 m/s is 2.1 s but 7 m/s faster than ego (2 s + 8.2 m to shed it at 3 m/s² is 36 m);
+    # 8 m at 6 m/s is 1.3 s
+    m.update(
+        3.0,
+        112.0,
+        7.0,
+        False,
+        [
+            _other("slow", "ring", "ring_0", 60.0, 100.0, 5.0, -4.5, "ego", 30.0),
+            _other("fast", "ring", "ring_0", 60.0, 100.0, 14.0, -4.5, "ego", 30.0),
+            _other("close", "ring", "ring_0", 60.0, 100.0, 6.0, -4.5, "ego", 8.0),
+        ],
+    )
+    assert sorted(m.disturbed) == ["close", "fast"]
+    # the same braking with no leader or another leader is judged by the approach
+    m2 = referee.Monitor(RefereeParams(), [area], "ego")
+    m2.update(3.0, 112.0, 7.0, False, [_other("slow", "ring", "ring_0", 60.0, 100.0, 5.0, -4.5)])
+    assert list(m2.disturbed) == ["slow"]
+
+
 def test_a_car_braking_behind_its_own_slowing_leader_is_not_disturbed():
     area = referee.Area("J", 100.0, 110.0, frozenset({"main"}), frozenset({":J_1_0"}), "minor")
     m = referee.Monitor(RefereeParams(), [area], "ego")
