@@ -41,8 +41,13 @@ def choose(
     committed = _committed(area=area, ego=ego, state=state, params=params, pass_judge=pj)
     # A committed ego that came to a stop before the line (an emergency stop, a leader) can
     # wait there again: until it moves it decides as if not committed (the latch stays). At a
-    # stop sign, standing a little past the line is standing at it.
-    standing = area.distance > _before(line, params) and ego.speed < params.committed_min_speed
+    # stop sign, standing a little past the line is standing at it. After an emergency Yield
+    # that holds as soon as ego can stop comfortably before the line again: creeping on at
+    # the end of that stop, it must not go for the car it braked for.
+    before = area.distance > _before(line, params)
+    standing = before and (
+        ego.speed < params.committed_min_speed or (state.emergency and area.distance > pj)
+    )
     if committed and not standing:
         return _past_pass_judge(
             common=common,
@@ -133,6 +138,7 @@ def _past_pass_judge(
         return variant, replace(
             state,
             committed=True,
+            emergency=True,
             last_kind="committed",
             last_collision=now,
             yield_to=tuple(ids),

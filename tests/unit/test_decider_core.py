@@ -404,6 +404,34 @@ def test_a_line_that_only_binds_the_left_turn_does_not_stop_ego_going_straight()
     assert straight_on.decision.kind == "no_yield_area"
 
 
+def test_after_an_emergency_yield_ego_that_can_stop_comfortably_again_is_no_longer_committed():
+    sc = scenes.figure4()
+    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 8.0)
+    sc.agents = sc.agents[:2]
+    d, state = decide(sc.inputs())
+    assert d.decision.kind == "committed"
+    a3 = scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-12.0, -1.75), 10.0)
+    sc.agents = [*sc.agents, a3]
+    sc.ego = sc.ego.model_copy(update={"stamp": NOW + 0.1})
+    d, state = decide(sc.inputs(NOW + 0.1), state=state, now=NOW + 0.1)
+    assert d.decision.kind == "yield" and "emergency" in d.decision.reason and state.emergency
+    # braked to 1 m/s, faster than committed_min_speed, 6 m before the line: the pass-judge
+    # distance at 1 m/s is 0.7 m. A3, 65 m away, is a collision above emergency_ttc: committed,
+    # ego would go for it; it yields as any ego that can stop
+    slow = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 1.0)
+    assert P.committed_min_speed < 1.0 and P.pass_judge_distance(1.0) < 6.0
+    sc.ego = slow.model_copy(update={"stamp": NOW + 2.0})
+    far = scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-65.0, -1.75), 10.0)
+    sc.agents = [*sc.agents[:2], far]
+    d, after = decide(sc.inputs(NOW + 2.0), state=state, now=NOW + 2.0)
+    assert agent(d, 3).verdict == "collision" and agent(d, 3).ttc > P.emergency_ttc
+    assert d.decision.kind == "yield" and "emergency" not in d.decision.reason
+    assert after.committed  # the latch stays
+    # without the emergency before it, the same ego stays committed and goes
+    d, _ = decide(sc.inputs(NOW + 2.0), state=replace(state, emergency=False), now=NOW + 2.0)
+    assert d.decision.kind == "committed"
+
+
 def test_committed_ego_that_stopped_before_the_line_can_wait_again():
     sc = scenes.figure4()
     sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 8.0)
