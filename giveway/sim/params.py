@@ -61,7 +61,10 @@ class RefereeParams(_SimSection):
     )
     disturb_headway: float = Field(
         gt=0.0,
-        description="[s] a vehicle following ego brakes because of ego only within this time gap",
+        description=(
+            "[s] a vehicle following ego brakes because of ego only within this time gap"
+            " (or closing in on ego faster than disturb_decel sheds beyond it)"
+        ),
     )
     area_exit_distance: float = Field(
         ge=0.0, description="[m] past the junction exit ego still occupies the area"

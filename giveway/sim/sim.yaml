@@ -16,7 +16,7 @@ referee:
   pet_threshold: 1.0        # [s] PET below 1 s is a serious crossing conflict
   disturb_decel: 3.0        # [m/s²] harder than SUMO's normal 4.5 m/s² cap would be emergency; 3 is clearly "had to brake"
   disturb_range: 60.0       # [m] about 4 s at 50 km/h: the approach a priority driver reacts on
-  disturb_headway: 2.0      # [s] a follower farther behind ego than this brakes for something else
+  disturb_headway: 2.0      # [s] a follower farther behind ego than this, and not closing in, brakes for something else
   area_exit_distance: 20.0  # [m] a merging ego still blocks the target lane this far past the junction
   deadlock_s: 120.0         # [s] two minutes without getting through is a deadlock on any of the suite's streams
   stopped_speed: 0.1        # [m/s]
