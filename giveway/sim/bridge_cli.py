@@ -87,6 +87,9 @@ def run(args: argparse.Namespace) -> int:
         for path in mcap_paths(args.record):
             files.enter_context(recorded(path, runtime_from_args(args), lambda m: print(m, flush=True)))
         if args.policy == "giveway":
+            hint = latency_hint(params, args.noise)
+            if hint:
+                print(hint, file=sys.stderr, flush=True)
             link, stamp_base = _pipeline_link(
                 args, params, emit, lambda: episodes[0] if episodes else None, files=files
             )
@@ -121,6 +124,22 @@ def run(args: argparse.Namespace) -> int:
             json.dumps({"success": result.success, "verdict": result.verdict()}, indent=2)
         )
     return 0
+
+
+def latency_hint(params: sim_params.SimParams, noise: str) -> str | None:
+    """What a decider the user runs must be told about ``noise``'s latency: ``giveway eval``
+    and ``giveway demo`` tell the decider they start, the bridge starts none."""
+    try:
+        latency = params.noise_profile(noise).latency
+    except (KeyError, ValueError):
+        return None  # the episode refuses an unknown profile with its own message
+    if latency <= 0.0:
+        return None
+    return (
+        f"giveway bridge: noise profile {noise!r} delivers the objects {latency:g} s after they were"
+        f" seen; start the decider with --set perception_latency={latency:g} (giveway eval and"
+        " giveway demo do), or it judges a gap as if a yielding ego started that much sooner"
+    )
 
 
 def _scenario(args: argparse.Namespace, workdir: Path) -> scenarios.Scenario:

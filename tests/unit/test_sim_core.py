@@ -407,3 +407,13 @@ def test_demo_refuses_an_unknown_noise_profile_before_it_starts_anything(capsys)
     assert demo.run(parser.parse_args(["--noise", "nope"])) == 2
     err = capsys.readouterr().err
     assert "unknown noise profile 'nope'" in err and "mild" in err
+
+
+def test_the_bridge_tells_the_user_which_latency_their_decider_needs():
+    from giveway.sim.bridge_cli import latency_hint
+
+    params = load()
+    hint = latency_hint(params, "mild")
+    assert hint is not None and "--set perception_latency=0.1" in hint
+    assert latency_hint(params, "none") is None
+    assert latency_hint(params, "no-such-profile") is None
