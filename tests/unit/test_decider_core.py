@@ -251,26 +251,32 @@ def test_hold_clear_hysteresis():
     assert off.decision.kind == "clear"
 
 
-def test_pass_judge_line_commits_but_emergency_still_yields():
+def _emergency_past_the_pass_judge_line():
+    """Figure 4 with ego's front 6 m before the line at 8 m/s: past the pass-judge line, but
+    an emergency stop (8²/(2·6) = 5.3 m) still ends before it; then A3 arriving at the same
+    time. The scene and the state after each decision."""
     sc = scenes.figure4()
-    # front 6 m before the line at 8 m/s: past the pass-judge line, but an emergency stop
-    # (8²/(2·6) = 5.3 m) still ends before it
     sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 8.0)
     sc.agents = sc.agents[:2]
-    d, state = decide(sc.inputs())
-    assert d.decision.kind == "committed"
-    assert d.decision.distance_to_stop_line == pytest.approx(6.0, abs=0.01)
-    assert d.decision.pass_judge_distance == pytest.approx(P.pass_judge_distance(8.0))
-    assert state.committed
-    # A3 arriving at the same time: emergency, even though committed
+    committed = decide(sc.inputs())
     sc.agents = [
         *sc.agents,
         scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-12.0, -1.75), 10.0),
     ]
     sc.ego = sc.ego.model_copy(update={"stamp": NOW + 0.1})
-    d, state = decide(sc.inputs(NOW + 0.1), state=state, now=NOW + 0.1)
-    assert d.decision.kind == "yield" and "emergency" in d.decision.reason
-    assert d.decision.min_ttc < P.emergency_ttc and state.committed
+    emergency = decide(sc.inputs(NOW + 0.1), state=committed[1], now=NOW + 0.1)
+    return sc, committed, emergency
+
+
+def test_pass_judge_line_commits_but_emergency_still_yields():
+    sc, (d, state), (e, after) = _emergency_past_the_pass_judge_line()
+    assert d.decision.kind == "committed"
+    assert d.decision.distance_to_stop_line == pytest.approx(6.0, abs=0.01)
+    assert d.decision.pass_judge_distance == pytest.approx(P.pass_judge_distance(8.0))
+    assert state.committed
+    # A3: emergency, even though committed
+    assert e.decision.kind == "yield" and "emergency" in e.decision.reason
+    assert e.decision.min_ttc < P.emergency_ttc and after.committed and after.emergency
     # switched off: the same approach without conflicts is simply clear
     sc.agents = sc.agents[:2]
     d, _ = decide(sc.inputs(), with_params(pass_judge_enabled=False))
@@ -405,16 +411,7 @@ def test_a_line_that_only_binds_the_left_turn_does_not_stop_ego_going_straight()
 
 
 def test_after_an_emergency_yield_ego_that_can_stop_comfortably_again_is_no_longer_committed():
-    sc = scenes.figure4()
-    sc.ego = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 8.0)
-    sc.agents = sc.agents[:2]
-    d, state = decide(sc.inputs())
-    assert d.decision.kind == "committed"
-    a3 = scenes.agent_on(3, sc.path("in_3", "j_3_s", "out_1"), (-12.0, -1.75), 10.0)
-    sc.agents = [*sc.agents, a3]
-    sc.ego = sc.ego.model_copy(update={"stamp": NOW + 0.1})
-    d, state = decide(sc.inputs(NOW + 0.1), state=state, now=NOW + 0.1)
-    assert d.decision.kind == "yield" and "emergency" in d.decision.reason and state.emergency
+    sc, _, (_, state) = _emergency_past_the_pass_judge_line()
     # braked to 1 m/s, faster than committed_min_speed, 6 m before the line: the pass-judge
     # distance at 1 m/s is 0.7 m. A3, 65 m away, is a collision above emergency_ttc: committed,
     # ego would go for it; it yields as any ego that can stop

@@ -195,17 +195,9 @@ def test_a_priority_car_with_ego_ahead_is_judged_as_ego_follower_even_near_the_j
     # ring edge: 30 m at 5 m/s is 6 s and not closing (it brakes joining the ring); 30 m at
     # 14 m/s is 2.1 s but 7 m/s faster than ego (2 s + 8.2 m to shed it at 3 m/s² is 36 m);
     # 8 m at 6 m/s is 1.3 s
-    m.update(
-        3.0,
-        112.0,
-        7.0,
-        False,
-        [
-            _other("slow", "ring", "ring_0", 60.0, 100.0, 5.0, -4.5, "ego", 30.0),
-            _other("fast", "ring", "ring_0", 60.0, 100.0, 14.0, -4.5, "ego", 30.0),
-            _other("close", "ring", "ring_0", 60.0, 100.0, 6.0, -4.5, "ego", 8.0),
-        ],
-    )
+    behind = {"slow": (5.0, 30.0), "fast": (14.0, 30.0), "close": (6.0, 8.0)}  # speed, gap
+    braking = [_other(v, "ring", "ring_0", 60.0, 100.0, sp, -4.5, "ego", gap) for v, (sp, gap) in behind.items()]
+    m.update(3.0, 112.0, 7.0, False, braking)
     assert sorted(m.disturbed) == ["close", "fast"]
     # the same braking with no leader or another leader is judged by the approach
     m2 = referee.Monitor(RefereeParams(), [area], "ego")
