@@ -32,7 +32,7 @@ class DeciderState:
     last_collision: float | None = None  # pipeline time of the last cycle with a collision
     yield_to: tuple[int, ...] = ()
     committed: bool = False
-    emergency: bool = False  # an emergency Yield came past this line's pass-judge line
+    emergency_to: tuple[int, ...] = ()  # the agents of the last emergency Yield past this line's pass-judge line
     arrivals: Arrivals = Arrivals()  # who stopped when at an all-way stop
     memo: DeciderMemo = field(default_factory=DeciderMemo, compare=False, repr=False)
 

@@ -42,11 +42,12 @@ def choose(
     # A committed ego that came to a stop before the line (an emergency stop, a leader) can
     # wait there again: until it moves it decides as if not committed (the latch stays). At a
     # stop sign, standing a little past the line is standing at it. After an emergency Yield
-    # that holds as soon as ego can stop comfortably before the line again: creeping on at
-    # the end of that stop, it must not go for the car it braked for.
+    # that holds as soon as ego can stop comfortably before the line again, while a car it
+    # braked for still collides: creeping on at the end of that stop, it must not go for it.
     before = area.distance > _before(line, params)
+    braked_for = {a.track_id for a in colliders} & set(state.emergency_to)
     standing = before and (
-        ego.speed < params.committed_min_speed or (state.emergency and area.distance > pj)
+        ego.speed < params.committed_min_speed or (bool(braked_for) and area.distance > pj)
     )
     if committed and not standing:
         return _past_pass_judge(
@@ -138,7 +139,7 @@ def _past_pass_judge(
         return variant, replace(
             state,
             committed=True,
-            emergency=True,
+            emergency_to=tuple(ids),
             last_kind="committed",
             last_collision=now,
             yield_to=tuple(ids),

@@ -276,7 +276,7 @@ def test_pass_judge_line_commits_but_emergency_still_yields():
     assert state.committed
     # A3: emergency, even though committed
     assert e.decision.kind == "yield" and "emergency" in e.decision.reason
-    assert e.decision.min_ttc < P.emergency_ttc and after.committed and after.emergency
+    assert e.decision.min_ttc < P.emergency_ttc and after.committed and after.emergency_to == (3,)
     # switched off: the same approach without conflicts is simply clear
     sc.agents = sc.agents[:2]
     d, _ = decide(sc.inputs(), with_params(pass_judge_enabled=False))
@@ -410,11 +410,11 @@ def test_a_line_that_only_binds_the_left_turn_does_not_stop_ego_going_straight()
     assert straight_on.decision.kind == "no_yield_area"
 
 
-def test_after_an_emergency_yield_ego_that_can_stop_comfortably_again_is_no_longer_committed():
+def test_after_an_emergency_yield_ego_that_can_stop_comfortably_again_yields_to_the_car_it_braked_for():
     sc, _, (_, state) = _emergency_past_the_pass_judge_line()
     # braked to 1 m/s, faster than committed_min_speed, 6 m before the line: the pass-judge
     # distance at 1 m/s is 0.7 m. A3, 65 m away, is a collision above emergency_ttc: committed,
-    # ego would go for it; it yields as any ego that can stop
+    # ego would go for the car it braked for; it yields as any ego that can stop
     slow = scenes.ego_at([sc.lanes["in_0"]], (1.75, -14.25), 1.0)
     assert P.committed_min_speed < 1.0 and P.pass_judge_distance(1.0) < 6.0
     sc.ego = slow.model_copy(update={"stamp": NOW + 2.0})
@@ -425,8 +425,13 @@ def test_after_an_emergency_yield_ego_that_can_stop_comfortably_again_is_no_long
     assert d.decision.kind == "yield" and "emergency" not in d.decision.reason
     assert after.committed  # the latch stays
     # without the emergency before it, the same ego stays committed and goes
-    d, _ = decide(sc.inputs(NOW + 2.0), state=replace(state, emergency=False), now=NOW + 2.0)
+    d, _ = decide(sc.inputs(NOW + 2.0), state=replace(state, emergency_to=()), now=NOW + 2.0)
     assert d.decision.kind == "committed"
+    # and so it does where the collider is another car than the one it braked for
+    other = scenes.agent_on(4, sc.path("in_3", "j_3_s", "out_1"), (-65.0, -1.75), 10.0)
+    sc.agents = [*sc.agents[:2], other]
+    d, _ = decide(sc.inputs(NOW + 2.0), state=state, now=NOW + 2.0)
+    assert agent(d, 4).verdict == "collision" and d.decision.kind == "committed"
 
 
 def test_committed_ego_that_stopped_before_the_line_can_wait_again():
