@@ -131,7 +131,7 @@ def latency_hint(params: sim_params.SimParams, noise: str) -> str | None:
     and ``giveway demo`` tell the decider they start, the bridge starts none."""
     try:
         latency = params.noise_profile(noise).latency
-    except (KeyError, ValueError):
+    except ValueError:
         return None  # the episode refuses an unknown profile with its own message
     if latency <= 0.0:
         return None

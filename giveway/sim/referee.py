@@ -137,13 +137,16 @@ class Monitor:
         behind ego at 5-7 m/s, braking as it joins the ring from the entry before ego's)
         brakes for something else; a car that never had priority over ego (seen: one
         entering a roundabout behind circulating ego, from a later entry where it gives
-        way to ego) brakes for its own merge."""
-        if other.leader != self.ego or other.leader_gap is None or other.id not in self.priority:
+        way to ego) brakes for its own merge. ``other`` has ego as its leader."""
+        if other.id not in self.priority or other.leader_gap is None:
             return False
-        p = self.params
         closing = max(other.speed - ego_speed, 0.0)
-        reach = max(other.speed, 1.0) * p.disturb_headway + closing * closing / (2.0 * p.disturb_decel)
+        reach = self._headway(other) + closing * closing / (2.0 * self.params.disturb_decel)
         return other.leader_gap < reach
+
+    def _headway(self, other: Other) -> float:
+        """[m] how far ``disturb_headway`` reaches ahead of ``other`` at its speed."""
+        return max(other.speed, 1.0) * self.params.disturb_headway
 
     def _following_its_leader(self, other: Other, by_id: dict[str, "Other"]) -> bool:
         """Braking behind a leader other than ego that is itself slowing down, within the
@@ -156,7 +159,7 @@ class Monitor:
         return (
             leader is not None
             and leader.accel < 0.0
-            and other.leader_gap < max(other.speed, 1.0) * self.params.disturb_headway
+            and other.leader_gap < self._headway(other)
         )
 
     def _disturbed_by_ego(self, area: Area, other: Other, ego_speed: float) -> bool:
