@@ -8,7 +8,7 @@ import numpy as np
 from giveway import geometry
 from giveway.schemas.v1 import Lane, StopLine, StopLines
 from giveway.services.yield_decider.params import DeciderParams
-from giveway.services.yield_decider.route_frame import RouteFrame
+from giveway.services.yield_decider.route_frame import LaneSpan, RouteFrame
 
 
 @dataclass(frozen=True)
@@ -79,38 +79,41 @@ def line_areas(
     with its conflict zone: from the line ``conflict_zone_length`` on, or to the end of the
     junction lanes after it where they are longer."""
     kinds = set(params.yield_kinds)
-    ids = frame.lane_ids
+    spans = frame.spans
     out = []
     for line in stop_lines.stop_lines:
-        if line.kind not in kinds or line.lane not in frame.lanes:
+        i = frame.span_index(line.lane) if line.kind in kinds else None
+        if i is None:
             continue
-        first = ids.index(line.lane)
-        last = first
-        while last + 1 < len(ids) and ids[last + 1] == line.lane:
-            last += 1
-        if line.yield_links is not None and (last + 1 >= len(ids) or ids[last + 1] not in line.yield_links):
+        link = spans[i + 1].lane if i + 1 < len(spans) else None
+        if line.yield_links is not None and link not in line.yield_links:
             continue  # ego takes a link of this lane that has priority (e.g. straight on past a left turn)
-        lo, hi = max(first - 1, 0), min(last + 1, len(ids) - 1)
-        pose = np.array([[line.pose.x - frame.origin[0], line.pose.y - frame.origin[1]]])
-        s_stop = float(frame.s[lo] + geometry.project(pose, frame.xy[lo : hi + 1]).arc_length[0])
+        s_stop = _on_span(frame, spans[i], line)
         junction_end = s_stop
-        j = int(np.searchsorted(frame.s, s_stop, side="right"))
-        while j < len(ids) and ids[j] in lanes and lanes[ids[j]].is_junction:
-            junction_end = float(frame.s[j])
-            j += 1
-        s_end = s_stop + max(params.conflict_zone_length, junction_end - s_stop)
-        before = frozenset(ids[i] for i in range(len(ids)) if frame.s[i] <= s_stop)
-        link = ids[last + 1] if last + 1 < len(ids) else None
+        for after in spans[i + 1 :]:
+            if after.lane not in lanes or not lanes[after.lane].is_junction:
+                break
+            junction_end = after.s_end
         out.append(
             LineArea(
                 stop_line=line,
                 s_stop=s_stop,
-                s_end=s_end,
-                lanes_before=before | {line.lane},
+                s_end=s_stop + max(params.conflict_zone_length, junction_end - s_stop),
+                lanes_before=frozenset(sp.lane for sp in spans[: i + 1]),
                 priority_lanes=priority_over(line, link),
             )
         )
     return out
+
+
+def _on_span(frame: RouteFrame, span: LaneSpan, line: StopLine) -> float:
+    """[m] the line's place along the route, projected onto its lane's stretch of the frame
+    (with the waypoint before it and the one after: a lane shorter than the spacing has none)."""
+    lo = max(int(np.searchsorted(frame.s, span.s_start, side="right")) - 1, 0)
+    hi = min(int(np.searchsorted(frame.s, span.s_end, side="left")), len(frame.s) - 1)
+    hi = max(hi, min(lo + 1, len(frame.s) - 1))
+    pose = np.array([[line.pose.x - frame.origin[0], line.pose.y - frame.origin[1]]])
+    return float(frame.s[lo] + geometry.project(pose, frame.xy[lo : hi + 1]).arc_length[0])
 
 
 def priority_over(line: StopLine, link: str | None) -> frozenset[str] | None:

@@ -11,8 +11,6 @@ import math
 from collections.abc import Sequence
 from dataclasses import replace
 
-import numpy as np
-
 from giveway.schemas.v1 import (
     AgentVerdict,
     Clear,
@@ -152,8 +150,7 @@ def _giving_way(objects: Sequence[PredictedAgent], paths: list[Path]) -> list[Gi
 
 def _lanes_ahead(frame: RouteFrame, s_from: float) -> frozenset[str]:
     """The route's lanes from arc length ``s_from`` [m] on."""
-    j = int(np.searchsorted(frame.s, s_from, side="right")) - 1
-    return frozenset(frame.lane_ids[max(j, 0):])
+    return frozenset(sp.lane for sp in frame.spans if sp.s_end > s_from)
 
 
 def _edge_of_perception(

@@ -60,7 +60,7 @@ def edge_vehicles(
     priority = area.priority_lanes
     if radius is None or not priority:
         return []
-    route_lanes = frozenset(frame.lane_ids)
+    route_lanes = frame.lanes
     k0 = int(np.searchsorted(frame.s, area.s_stop, side="left"))
     k1 = min(int(np.searchsorted(frame.s, area.s_end, side="right")), len(frame.s))
     if k0 >= k1:

@@ -342,3 +342,41 @@ def test_the_give_way_lines_along_a_route_are_kept_while_route_map_and_lines_are
         reused = find_area(frame, s_ego=s, stop_lines=inputs.stop_lines, lanes=lanes, params=P, front=2.25,
                            candidates=kept)
         assert fresh == reused
+
+
+def test_the_route_frame_names_each_stretch_by_the_lane_it_belongs_to():
+    """Lanes joined end to start repeat the joint; the frame keeps it once, so a straight lane
+    of two waypoints is the one segment after the joint: it is that lane's, not the one before."""
+    from giveway.schemas.v1 import EgoRoute
+    from giveway.services.yield_decider.route_frame import route_frame
+
+    pts = [(0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (10.0, 0.0, 0.0), (20.0, 0.0, 0.0), (20.0, 0.0, 0.0), (60.0, 0.0, 0.0)]
+    ids = ["a", "a", "junction", "junction", "exit", "exit"]
+    route = EgoRoute(stamp=0.0, waypoints=pts, lane_ids=ids, arc_length=[0.0, 10.0, 10.0, 20.0, 20.0, 60.0])
+    frame = route_frame(route, (0.0, 0.0), P)
+    first = {lane: min(s for s, n in zip(frame.s, frame.lane_ids, strict=True) if n == lane) for lane in set(ids)}
+    last = {lane: max(s for s, n in zip(frame.s, frame.lane_ids, strict=True) if n == lane) for lane in set(ids)}
+    assert set(frame.lane_ids) == {"a", "junction", "exit"}
+    assert last["a"] < 10.0 and first["junction"] == pytest.approx(10.0)
+    assert last["junction"] < 20.0 and first["exit"] == pytest.approx(20.0) and last["exit"] == pytest.approx(60.0)
+
+
+def test_a_give_way_line_on_a_lane_shorter_than_the_route_spacing_is_found_with_its_link():
+    """A lane of 0.4 m (a median gap) gets no waypoint of the 1 m frame; its line is still
+    placed, at its end, and the link ego takes after it is the lane after it, not one beyond."""
+    from giveway.schemas.v1 import EgoRoute, Pose, StopLine, StopLines
+    from giveway.services.yield_decider.area import line_areas
+    from giveway.services.yield_decider.route_frame import route_frame
+
+    pts = [(0.0, 0.0, 0.0), (10.2, 0.0, 0.0), (10.2, 0.0, 0.0), (10.6, 0.0, 0.0), (10.6, 0.0, 0.0), (20.0, 0.0, 0.0)]
+    ids = ["a", "a", "median", "median", "junction", "junction"]
+    route = EgoRoute(stamp=0.0, waypoints=pts, lane_ids=ids, arc_length=[0.0, 10.2, 10.2, 10.6, 10.6, 20.0])
+    frame = route_frame(route, (0.0, 0.0), P)
+    assert "median" not in frame.lane_ids and [sp.lane for sp in frame.spans] == ["a", "median", "junction"]
+    line = StopLine(id="sl", lane="median", pose=Pose(x=10.6, y=0.0, yaw=0.0), kind="yield", source="test",
+                    yield_links=["junction"])
+    lines = StopLines(map_id="m", content_hash="0123456789", stop_lines=[line])
+    (found,) = line_areas(frame, stop_lines=lines, lanes={}, params=P)
+    assert found.s_stop == pytest.approx(10.6) and found.lanes_before == {"a", "median"}
+    elsewhere = line.model_copy(update={"yield_links": ["other"]})
+    assert line_areas(frame, stop_lines=lines.model_copy(update={"stop_lines": [elsewhere]}), lanes={}, params=P) == []
