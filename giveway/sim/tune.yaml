@@ -7,7 +7,8 @@ parameters:
   decider:
     time_threshold: {low: 1.0, high: 3.0}          # [s] crossing: agent after ego by less: collision
     lead_time_threshold: {low: 1.0, high: 2.5}     # [s] crossing: agent before ego by less: collision
-    follow_time_threshold: {low: 1.0, high: 3.0}   # [s] merging: either side by less: collision
+    follow_time_threshold: {low: 1.0, high: 3.0}   # [s] merging behind ego: by less: collision
+    follow_lead_time_threshold: {low: 1.0, high: 3.0}  # [s] merging ahead of ego: by less: collision
     follower_deceleration: {low: 1.5, high: 3.5}   # [m/s²] what a car coming up behind ego may brake
     longitudinal_safety: {low: 2.0, high: 5.0}     # [m] the safety box ahead and behind
     lateral_safety: {low: 0.0, high: 0.5}          # [m] the safety box to the sides

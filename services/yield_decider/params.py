@@ -127,8 +127,15 @@ class DeciderParams(YamlParams):
         le=30.0,
         description=(
             "[s] for a pair where the agent drives ego's way (heading within follow_heading;"
-            " merging behind or ahead of it): a time gap below this, before or after ego, is a"
-            " collision"
+            " merging behind ego): a time gap below this after ego is a collision"
+        ),
+    )
+    follow_lead_time_threshold: float = Field(
+        gt=0.0,
+        le=30.0,
+        description=(
+            "[s] for a pair where the agent drives ego's way and gets there first (ego merging"
+            " behind it, ego's own following keeps the distance): a time gap below this is a collision"
         ),
     )
     follower_deceleration: float = Field(
@@ -425,10 +432,11 @@ class DeciderParams(YamlParams):
                 "yield_kinds must not contain traffic_light: a signalised line is no give-way area"
             )
         if self.emergency_ttc > min(
-            self.time_threshold, self.lead_time_threshold, self.follow_time_threshold
+            self.time_threshold, self.lead_time_threshold, self.follow_time_threshold, self.follow_lead_time_threshold
         ):
             raise ValueError(
-                "emergency_ttc must not exceed time_threshold, lead_time_threshold nor follow_time_threshold"
+                "emergency_ttc must not exceed time_threshold, lead_time_threshold, follow_time_threshold"
+                " nor follow_lead_time_threshold"
             )
         return self
 

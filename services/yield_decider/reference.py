@@ -153,8 +153,8 @@ def check_paths(
                 lag = t - arrival[k]  # > 0: the agent gets there after ego
                 ttc = abs(lag)
                 if cos_d > params.follow_heading_cos:
-                    before = params.follow_time_threshold
-                    after = before + float(closing_time(path.speed, ego_speed[k], params))
+                    before = params.follow_lead_time_threshold
+                    after = params.follow_time_threshold + float(closing_time(path.speed, ego_speed[k], params))
                 else:
                     after, before = params.time_threshold, params.lead_time_threshold
                 if -before < lag < after:

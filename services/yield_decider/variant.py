@@ -166,7 +166,8 @@ def _yield_or_clear(
         reason = (
             f"yield to {_ids(yield_to)}: min TTC {min_ttc:.2f} s inside the safety box, within a time"
             f" window (crossing: {params.time_threshold} s after ego, {params.lead_time_threshold} s"
-            f" before; following: {params.follow_time_threshold} s)"
+            f" before; following: {params.follow_time_threshold} s after ego,"
+            f" {params.follow_lead_time_threshold} s before)"
             + _right_of_way_note(priority, colliders, objects, params)
         )
         variant = Yield(**common, yield_to=yield_to, min_ttc=min_ttc, held=False, reason=reason)

@@ -382,7 +382,7 @@ def _collisions(
         params.follow_time_threshold + closing_time(win.speed[path_of], ego.speed[win.c0 : win.c1][n], params),
         params.time_threshold,
     )
-    before = np.where(follows, params.follow_time_threshold, params.lead_time_threshold)
+    before = np.where(follows, params.follow_lead_time_threshold, params.lead_time_threshold)
     hit = (lag < after) & (lag > -before)
     # A mode collides when any of its pairs does; the reported pair is its colliding pair
     # of least TTC, else its in-box pair of least TTC (the first of equal ones). A mode's

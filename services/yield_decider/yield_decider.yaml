@@ -19,6 +19,7 @@ stop_line_tolerance: 0.5           # [m]
 time_threshold: 2.0                # [s]
 lead_time_threshold: 1.5           # [s]
 follow_time_threshold: 1.75        # [s]
+follow_lead_time_threshold: 1.75   # [s]
 follower_deceleration: 2.0        # [m/s²]
 follow_heading: 0.7853981633974483 # [rad] 45°
 lateral_safety: 0.15               # [m]

@@ -73,6 +73,7 @@ def _kinds(impl, inputs, track: int, **kw) -> dict[tuple[float, float], bool]:
         for crossing in (0.2, 6.0):
             params = with_params(
                 follow_time_threshold=follow,
+                follow_lead_time_threshold=follow,
                 time_threshold=crossing,
                 lead_time_threshold=crossing,
                 emergency_ttc=0.1,
@@ -92,6 +93,24 @@ def test_a_merging_car_is_judged_by_the_following_window(impl):
     merge = scenes.highway_merge(main_x=-140.0).inputs()
     kinds = _kinds(impl, merge, 40, follower_deceleration=10.0, ego_max_speed=12.0)
     assert kinds == {(0.2, 0.2): False, (0.2, 6.0): False, (6.0, 0.2): True, (6.0, 6.0): True}
+
+
+@pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
+def test_a_car_that_merges_first_is_judged_by_the_window_before_ego(impl):
+    """The main-road car abreast of ego, 9.5 m ahead of it, gets into the merge 0.88 s before
+    ego and pulls away: follow_lead_time_threshold decides, follow_time_threshold (after ego)
+    has no say."""
+    inputs = scenes.highway_merge(main_x=-30.0).inputs()
+    yielded = {}
+    for after in (0.2, 6.0):
+        for before in (0.2, 6.0):
+            params = with_params(
+                follow_time_threshold=after, follow_lead_time_threshold=before, time_threshold=0.2,
+                lead_time_threshold=0.2, emergency_ttc=0.1, follower_deceleration=10.0, ego_max_speed=12.0,
+            )
+            d, _ = impl.decide(inputs, DeciderState(), params, scenes.STAMP)
+            yielded[after, before] = 40 in getattr(d.decision, "yield_to", [])
+    assert yielded == {(0.2, 0.2): False, (6.0, 0.2): False, (0.2, 6.0): True, (6.0, 6.0): True}
 
 
 @pytest.mark.parametrize("impl", [core, reference], ids=["core", "reference"])
