@@ -36,7 +36,7 @@ from giveway.services.yield_decider.evaluator import (
     PathFn,
     PathResult,
 )
-from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState, missing_inputs
+from giveway.services.yield_decider.inputs import DeciderInputs, DeciderState, map_problem, missing_inputs
 from giveway.services.yield_decider.params import DeciderParams
 from giveway.services.yield_decider.route_frame import RouteFrame, ego_on_route
 from giveway.services.yield_decider.timing import ego_view
@@ -82,6 +82,9 @@ def decide_with(
     index = state.memo.map_index(lanes_msg)
     lanes = index.lanes
     frame = state.memo.route_frame(route, params)
+    other_map = map_problem(route_lanes=frame.lanes, lanes=lanes, lanes_msg=lanes_msg, stop_lines=stop_lines)
+    if other_map is not None:
+        return _fail_safe(preds, state, other_map, ["map/lanes"])
     s_ego, offset = ego_on_route(frame, ego)
     if not offset <= params.max_route_offset:
         reason = f"ego is {offset:.3g} m from its route (limit {params.max_route_offset} m)"

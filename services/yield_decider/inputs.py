@@ -1,8 +1,10 @@
 """One cycle's inputs, the memory the decision carries between cycles, and which inputs are
 missing or stale (any of them makes the decision fail safe)."""
 
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 
+from giveway.schemas import same_map
 from giveway.schemas.v1 import EgoRoute, EgoState, MapLanes, StopLines
 from giveway.schemas.v3 import PredictedObjects
 from giveway.services.yield_decider.arrival import Arrivals
@@ -53,6 +55,25 @@ def prediction_map_problem(predictions: PredictedObjects, lanes: MapLanes) -> st
             f"the predictions were made on map {ref.map_id}/{ref.content_hash[:12]},"
             f" this decider has {lanes.map_id}/{lanes.content_hash[:12]}"
         )
+    return None
+
+
+def map_problem(
+    *, route_lanes: Collection[str], lanes: Mapping[str, object], lanes_msg: MapLanes, stop_lines: StopLines
+) -> str | None:
+    """Why ego's route, the stop lines and the lanes do not make one map, or None. Stop lines
+    of another map, or a route on lanes this map lacks (the route of a map that has not come
+    yet, or of another one), would find no give-way line on the route: NoYieldArea, failing
+    open."""
+    if not same_map(stop_lines, lanes_msg):
+        return (
+            f"the stop lines are of map {stop_lines.map_id}/{stop_lines.content_hash[:12]}, the lanes of"
+            f" {lanes_msg.map_id}/{lanes_msg.content_hash[:12]}"
+        )
+    unknown = sorted(lane for lane in route_lanes if lane not in lanes)
+    if unknown:
+        shown = ", ".join(unknown[:5]) + (f" and {len(unknown) - 5} more" if len(unknown) > 5 else "")
+        return f"ego's route runs on lanes map {lanes_msg.map_id} does not have ({shown})"
     return None
 
 

@@ -367,6 +367,27 @@ def test_predictions_not_made_on_the_deciders_map_fail_safe(ref, why):
     assert why in d.decision.reason
 
 
+def test_a_route_on_lanes_the_map_lacks_fails_safe():
+    """Ego's route of the next map, while this decider still has the last one (a map service
+    just restarted on another network): no give-way line would be found on it, NoYieldArea
+    would fail open."""
+    inputs = scenes.figure4().inputs()
+    assert decide(inputs)[0].decision.kind == "yield"
+    renamed = [f"next_{lane}" for lane in inputs.route.lane_ids]
+    route = inputs.route.model_copy(update={"lane_ids": renamed})
+    d, _ = decide(replace(inputs, route=route))
+    assert d.decision.kind == "fail_safe" and d.decision.missing_inputs == ["map/lanes"]
+    assert "ego's route runs on lanes map scenes does not have (next_" in d.decision.reason
+
+
+def test_stop_lines_of_another_map_fail_safe():
+    inputs = scenes.figure4().inputs()
+    other = inputs.stop_lines.model_copy(update={"map_id": "next"})
+    d, _ = decide(replace(inputs, stop_lines=other))
+    assert d.decision.kind == "fail_safe" and d.decision.missing_inputs == ["map/lanes"]
+    assert "the stop lines are of map next/" in d.decision.reason
+
+
 def test_no_agents_and_empty_predictions():
     inputs = scenes.figure4().inputs()
     empty = PredictedObjects(stamp=NOW, source_stamp=NOW, source_seq=1, objects=[], map=inputs.predictions.map)
