@@ -82,13 +82,18 @@ def decide_with(
     index = state.memo.map_index(lanes_msg)
     lanes = index.lanes
     frame = state.memo.route_frame(route, params)
-    other_map = map_problem(route_lanes=frame.lanes, lanes=lanes, lanes_msg=lanes_msg, stop_lines=stop_lines)
-    if other_map is not None:
-        return _fail_safe(preds, state, other_map, ["map/lanes"])
     s_ego, offset = ego_on_route(frame, ego)
     if not offset <= params.max_route_offset:
         reason = f"ego is {offset:.3g} m from its route (limit {params.max_route_offset} m)"
         return _fail_safe(preds, state, reason, [])
+    ahead = [
+        sp.lane
+        for sp in frame.spans
+        if sp.s_end > s_ego - ego.dimensions.length and sp.s_start < s_ego + params.planning_horizon
+    ]
+    other_map = map_problem(route_lanes=ahead, lanes=lanes, lanes_msg=lanes_msg, stop_lines=stop_lines)
+    if other_map is not None:
+        return _fail_safe(preds, state, other_map, ["map/lanes"])
     objects = preds.objects
     near, f1 = _followers(followers_fn, frame=frame, objects=objects, ego=ego, params=params)
     leader = leader_of(objects, f1, s_ego, ego)

@@ -61,10 +61,10 @@ def prediction_map_problem(predictions: PredictedObjects, lanes: MapLanes) -> st
 def map_problem(
     *, route_lanes: Collection[str], lanes: Mapping[str, object], lanes_msg: MapLanes, stop_lines: StopLines
 ) -> str | None:
-    """Why ego's route, the stop lines and the lanes do not make one map, or None. Stop lines
-    of another map, or a route on lanes this map lacks (the route of a map that has not come
-    yet, or of another one), would find no give-way line on the route: NoYieldArea, failing
-    open."""
+    """Why ego's route (``route_lanes``: its lanes from ego up to the planning horizon), the
+    stop lines and the lanes do not make one map, or None. Stop lines of another map, or a
+    route on lanes this map lacks (the route of a map that has not come yet, or of another
+    one), would find no give-way line on the route: NoYieldArea, failing open."""
     if not same_map(stop_lines, lanes_msg):
         return (
             f"the stop lines are of map {stop_lines.map_id}/{stop_lines.content_hash[:12]}, the lanes of"

@@ -380,6 +380,23 @@ def test_a_route_on_lanes_the_map_lacks_fails_safe():
     assert "ego's route runs on lanes map scenes does not have (next_" in d.decision.reason
 
 
+def test_a_route_beyond_the_planning_horizon_may_run_on_lanes_the_map_lacks():
+    """A map sent in tiles need not hold the whole route: only the lanes from ego up to the
+    planning horizon must be known."""
+    inputs = scenes.figure4().inputs()
+    r = inputs.route
+    (x0, y0, _), (x1, y1, yaw) = r.waypoints[-2], r.waypoints[-1]
+    ux, uy = (x1 - x0) / math.hypot(x1 - x0, y1 - y0), (y1 - y0) / math.hypot(x1 - x0, y1 - y0)
+    along = (P.planning_horizon, P.planning_horizon, P.planning_horizon + 300.0)  # past ego's horizon
+    longer = r.model_copy(update={
+        "waypoints": [*r.waypoints, *((x1 + ux * d, y1 + uy * d, yaw) for d in along)],
+        "lane_ids": [*r.lane_ids, "out_2", "next_tile", "next_tile"],
+        "arc_length": [*r.arc_length, *(r.arc_length[-1] + d for d in along)],
+    })
+    d, _ = decide(replace(inputs, route=longer))
+    assert d.decision.kind == "yield"
+
+
 def test_stop_lines_of_another_map_fail_safe():
     inputs = scenes.figure4().inputs()
     other = inputs.stop_lines.model_copy(update={"map_id": "next"})
