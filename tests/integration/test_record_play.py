@@ -176,7 +176,8 @@ def test_play_in_lockstep_reproduces_the_recorded_answers_exactly(demo, tmp_path
 
 
 def test_play_reports_a_changed_decider_parameter_as_differences(demo, tmp_path: Path):
-    done, report = _play(demo[0], tmp_path, ("follow_time_threshold=1.2",))
+    # both sides of the merge window: the first yield the recording has is then answered otherwise
+    done, report = _play(demo[0], tmp_path, ("follow_time_threshold=1.2", "follow_lead_time_threshold=1.2"))
     assert done.returncode == 1, done.stdout[-3000:] + done.stderr[-3000:]
     assert report["differences"] > 0 and len(report["items"]) == report["differences"]
     changed = [i for i in report["items"] if i["stream"] == "decision/yield"]
