@@ -86,11 +86,7 @@ def decide_with(
     if not offset <= params.max_route_offset:
         reason = f"ego is {offset:.3g} m from its route (limit {params.max_route_offset} m)"
         return _fail_safe(preds, state, reason, [])
-    ahead = [
-        sp.lane
-        for sp in frame.spans
-        if sp.s_end > s_ego - ego.dimensions.length and sp.s_start < s_ego + params.planning_horizon
-    ]
+    ahead = _lanes_ahead(frame, s_ego - ego.dimensions.length, s_ego + params.planning_horizon)
     other_map = map_problem(route_lanes=ahead, lanes=lanes, lanes_msg=lanes_msg, stop_lines=stop_lines)
     if other_map is not None:
         return _fail_safe(preds, state, other_map, ["map/lanes"])
@@ -156,9 +152,9 @@ def _giving_way(objects: Sequence[PredictedAgent], paths: list[Path]) -> list[Gi
     ]
 
 
-def _lanes_ahead(frame: RouteFrame, s_from: float) -> frozenset[str]:
-    """The route's lanes from arc length ``s_from`` [m] on."""
-    return frozenset(sp.lane for sp in frame.spans if sp.s_end > s_from)
+def _lanes_ahead(frame: RouteFrame, s_from: float, s_to: float = math.inf) -> frozenset[str]:
+    """The route's lanes from arc length ``s_from`` [m] on (up to ``s_to``)."""
+    return frozenset(sp.lane for sp in frame.spans if sp.s_end > s_from and sp.s_start < s_to)
 
 
 def _edge_of_perception(

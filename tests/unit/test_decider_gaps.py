@@ -67,7 +67,7 @@ def test_the_kinematic_time_is_earlier_than_a_floor_speed_far_away_and_later_nea
 
 
 def _kinds(impl, inputs, track: int, **kw) -> dict[tuple[float, float], bool]:
-    """Whether ``track`` is yielded to, by (follow_time_threshold, crossing thresholds)."""
+    """Whether ``track`` is yielded to, by (following thresholds, both sides; crossing thresholds)."""
     out = {}
     for follow in (0.2, 6.0):
         for crossing in (0.2, 6.0):
